@@ -1,0 +1,226 @@
+"""Run configuration: TOML file and/or flags, flags override the file.
+
+``SCHEMA`` lists every key with its type, unit and default; ``configs/default.toml``
+documents the same keys and a test keeps the two in step. An unknown key is an error that
+suggests the closest valid one.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from .errors import ConfigError, ParameterError
+
+__all__ = ["SCHEMA", "RunConfig", "load_config_file", "build_config"]
+
+# section -> key -> (type, unit, default)
+SCHEMA = {
+    "body1": {
+        "modulus": (float, "Pa", 210e9),
+        "poisson": (float, "1", 0.3),
+        "radius": (float, "mm", math.inf),
+    },
+    "body2": {
+        "modulus": (float, "Pa", 210e9),
+        "poisson": (float, "1", 0.3),
+        "radius": (float, "mm", math.inf),
+    },
+    "loading": {
+        "g0": (object, "mm", "auto"),  # number, or "auto" = 0.2 Sq (paper Sec. 3.2)
+        "load": (float, "N/mm", None),
+        "reference_length": (float, "mm", None),
+        "boundary": (str, "", "free"),
+    },
+    "solver": {
+        "name": (str, "", "clarabel"),
+        "tol": (float, "1", 1e-9),
+        "max_iter": (int, "", None),
+        "workers": (int, "", None),
+    },
+    "input": {
+        "pixel_size": (float, "mm", None),
+        "height_unit": (str, "", None),
+        "level": (str, "", "plane"),
+        "dataset": (str, "", None),
+    },
+    "sections": {
+        "positions": (list, "mm", None),
+        "every": (int, "", None),
+        "all": (bool, "", False),
+    },
+    "output": {
+        "fields": (bool, "", False),
+        "compress": (bool, "", False),
+    },
+}
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every parameter of a run, in the config's units (moduli in Pa, lengths in mm)."""
+
+    values: dict = field(default_factory=dict)  # "section.key" -> value
+    sources: dict = field(default_factory=dict)  # "section.key" -> "default"|"config"|"flag"
+
+    def __getitem__(self, dotted: str):
+        return self.values[dotted]
+
+    def get(self, dotted, default=None):
+        return self.values.get(dotted, default)
+
+    def with_values(self, **dotted_values) -> RunConfig:
+        values = dict(self.values)
+        sources = dict(self.sources)
+        for k, v in dotted_values.items():
+            values[k.replace("__", ".")] = v
+            sources[k.replace("__", ".")] = "flag"
+        return replace(self, values=values, sources=sources)
+
+
+def _all_keys():
+    return [f"{s}.{k}" for s, keys in SCHEMA.items() for k in keys]
+
+
+def _coerce(section, key, value, where):
+    typ, unit, _ = SCHEMA[section][key]
+    name = f"{section}.{key}"
+    if value is None:
+        return None
+    if typ is float:
+        if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
+            return math.inf
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: `{name}` must be a number{f' in {unit}' if unit not in ('', '1') else ''}, got {value!r}")
+        return float(value)
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: `{name}` must be an integer, got {value!r}")
+        return value
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: `{name}` must be true or false, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: `{name}` must be a string, got {value!r}")
+        return value
+    if typ is list:
+        if not isinstance(value, list) or not all(isinstance(v, (int, float)) for v in value):
+            raise ConfigError(f"{where}: `{name}` must be a list of numbers in {unit}, got {value!r}")
+        return tuple(float(v) for v in value)
+    # g0: a number or "auto"
+    if isinstance(value, str) and value == "auto":
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: `{name}` must be a number in mm or \"auto\", got {value!r}")
+    return float(value)
+
+
+def load_config_file(path) -> dict:
+    """Read a TOML config into {"section.key": value}, refusing unknown keys."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config {path.name!r} is not valid TOML: {exc}") from None
+    out = {}
+    where = f"config {path.name!r}"
+    for section, table in data.items():
+        if section not in SCHEMA:
+            close = difflib.get_close_matches(section, SCHEMA, n=1)
+            hint = f"; did you mean [{close[0]}]?" if close else f"; valid: {', '.join(SCHEMA)}"
+            raise ConfigError(f"{where}: unknown section [{section}]{hint}")
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: [{section}] must be a table")
+        for key, value in table.items():
+            if key not in SCHEMA[section]:
+                close = difflib.get_close_matches(key, SCHEMA[section], n=1)
+                if not close:
+                    close = [k.split(".")[1] for k in difflib.get_close_matches(
+                        f"{section}.{key}", _all_keys(), n=1)]
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                raise ConfigError(f"{where}: unknown key {key!r} in [{section}]{hint}")
+            out[f"{section}.{key}"] = _coerce(section, key, value, where)
+    return out
+
+
+def build_config(config_file=None, **flags) -> RunConfig:
+    """Defaults, then the config file, then flags (``section__key=value``, None = unset)."""
+    values = {f"{s}.{k}": spec[2] for s, keys in SCHEMA.items() for k, spec in keys.items()}
+    sources = dict.fromkeys(values, "default")
+    if config_file is not None:
+        for k, v in load_config_file(config_file).items():
+            values[k] = v
+            sources[k] = "config"
+    for k, v in flags.items():
+        dotted = k.replace("__", ".")
+        if dotted not in values:
+            raise ConfigError(f"unknown option {dotted!r}")
+        if v is not None:
+            section, key = dotted.split(".")
+            values[dotted] = _coerce(section, key, v, "command line")
+            sources[dotted] = "flag"
+    # --load given on the command line replaces a g0 from the file, and the reverse.
+    if sources["loading.load"] == "flag" and sources["loading.g0"] != "flag":
+        values["loading.g0"] = None
+    if sources["loading.g0"] == "flag" and sources["loading.load"] != "flag":
+        values["loading.load"] = None
+    if sources["loading.g0"] == "config" and sources["loading.load"] == "config":
+        raise ConfigError("the config sets both loading.g0 and loading.load: keep one of them")
+    if values["loading.load"] is not None and values["loading.g0"] == "auto":
+        values["loading.g0"] = None
+    cfg = RunConfig(values, sources)
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: RunConfig) -> None:
+    """Range checks of the physical and solver parameters, with the fix in the message."""
+    for body in ("body1", "body2"):
+        e = cfg[f"{body}.modulus"]
+        if not (math.isfinite(e) and e > 0):
+            raise ParameterError(f"{body}.modulus = {e!r} Pa is not a positive Young's modulus "
+                                 f"(give it in Pa, e.g. 210e9 for steel)")
+        nu = cfg[f"{body}.poisson"]
+        if not (-1.0 < nu < 0.5):
+            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5)")
+        r = cfg[f"{body}.radius"]
+        if math.isnan(r) or r <= 0:
+            raise ParameterError(f"{body}.radius = {r!r} mm must be positive (inf for a flat body)")
+    if cfg["loading.g0"] is not None and cfg["loading.load"] is not None:
+        raise ParameterError("give only one of --g0 (mm) and --load (N/mm)")
+    g0 = cfg["loading.g0"]
+    if isinstance(g0, float) and not math.isfinite(g0):
+        raise ParameterError(f"--g0 = {g0!r} mm is not finite")
+    load = cfg["loading.load"]
+    if load is not None and not (math.isfinite(load) and load >= 0):
+        raise ParameterError(f"--load = {load!r} N/mm must be a non-negative force per length")
+    ref = cfg["loading.reference_length"]
+    if ref is not None and not (math.isfinite(ref) and ref > 0):
+        raise ParameterError(f"--reference-length = {ref!r} mm must be positive")
+    if cfg["loading.boundary"] not in ("free", "periodic"):
+        raise ParameterError(f"loading.boundary = {cfg['loading.boundary']!r}: use free or periodic")
+    if cfg["solver.name"] not in ("fast", "clarabel"):
+        raise ParameterError(f"solver.name = {cfg['solver.name']!r}: use fast or clarabel")
+    tol = cfg["solver.tol"]
+    if not (0 < tol < 1):
+        raise ParameterError(f"--tol = {tol!r} must lie in (0, 1)")
+    if cfg["solver.max_iter"] is not None and cfg["solver.max_iter"] < 1:
+        raise ParameterError("`max_iter` must be None or positive integer.")
+    if cfg["solver.workers"] is not None and cfg["solver.workers"] < 1:
+        raise ParameterError(f"--workers = {cfg['solver.workers']} must be at least 1")
+    if cfg["input.level"] not in ("plane", "mean", "none"):
+        raise ParameterError(f"--level {cfg['input.level']!r}: use plane, mean or none")
+    ps = cfg["input.pixel_size"]
+    if ps is not None and not (math.isfinite(ps) and ps > 0):
+        raise ParameterError(f"--pixel-size = {ps!r} mm must be a positive length")
+    if cfg["input.height_unit"] is not None:
+        from .heightmap import parse_unit
+
+        parse_unit(cfg["input.height_unit"], "--height-unit")

@@ -1,0 +1,119 @@
+"""Text matrices of heights: rows = y, columns = x.
+
+Delimiter: comma, semicolon, tab or runs of spaces (detected from the first data line).
+Leading ``#`` lines may carry metadata as ``key = value [unit]``:
+
+    # dx = 1.1412 um
+    # dy = 1.1412 um
+    # height_unit = um
+
+A file with one row or one column is a single profile.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import InputFormatError, MetadataError
+from ..heightmap import HeightMap, unit_to_mm
+
+__all__ = ["read", "parse_header"]
+
+_META = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*[=:]\s*(\S+)\s*(\S+)?\s*$")
+
+
+def parse_header(lines):
+    """Metadata dict from the leading comment lines; values keep their unit."""
+    meta = {}
+    for line in lines:
+        m = _META.match(line.strip())
+        if m:
+            meta[m.group(1).lower()] = (m.group(2), m.group(3))
+    return meta
+
+
+def _length(meta, key, name):
+    if key not in meta:
+        return None
+    value, unit = meta[key]
+    try:
+        number = float(value)
+    except ValueError:
+        raise MetadataError(f"header {key} = {value!r} in {name!r} is not a number") from None
+    if unit is None:
+        raise MetadataError(
+            f"header {key} = {value} in {name!r} has no unit: write e.g. '# {key} = {value} um'"
+        )
+    return number * unit_to_mm(unit, f"unit of {key}")
+
+
+def _split(line, delimiter):
+    if delimiter is None:
+        return line.split()
+    return [c.strip() for c in line.split(delimiter)]
+
+
+def read(path, options, rows=None) -> HeightMap:
+    from . import resolve_height_unit, resolve_spacing
+
+    name = path.name
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise InputFormatError(
+            f"{name!r} is not a text file of heights (not UTF-8): check the file or its extension"
+        ) from None
+    lines = text.splitlines()
+    header = [ln for ln in lines if ln.lstrip().startswith("#")]
+    data_lines = [(i + 1, ln) for i, ln in enumerate(lines)
+                  if ln.strip() and not ln.lstrip().startswith("#")]
+    if not data_lines:
+        raise InputFormatError(f"{name!r} has no data lines")
+    first = data_lines[0][1]
+    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
+    table = []
+    width = None
+    for lineno, line in data_lines:
+        cells = _split(line, delimiter)
+        if delimiter is not None and cells and cells[-1] == "":
+            cells = cells[:-1]  # trailing delimiter
+        if width is None:
+            width = len(cells)
+        elif len(cells) != width:
+            raise InputFormatError(
+                f"{name!r} line {lineno}: {len(cells)} values where the first row has {width} "
+                f"(ragged rows)"
+            )
+        try:
+            table.append([float(c) if c.lower() not in ("nan", "") else np.nan for c in cells])
+        except ValueError:
+            bad = next(c for c in cells if not _is_number(c))
+            raise InputFormatError(
+                f"{name!r} line {lineno}: {bad!r} is not a number"
+            ) from None
+    z = np.asarray(table, dtype=float)
+    meta = parse_header(header)
+    file_dx = _length(meta, "dx", name)
+    file_dy = _length(meta, "dy", name)
+    unit_entry = meta.get("height_unit") or meta.get("units")
+    file_unit = unit_entry[0] if unit_entry else None
+    single = z.shape[0] == 1 or z.shape[1] == 1
+    if z.size < 2:
+        raise InputFormatError(f"{name!r} holds a single value: a profile needs at least 2 points")
+    if z.shape[1] == 1:
+        z = z.T
+        file_dx = file_dx if file_dx is not None else file_dy
+    dx, dy = resolve_spacing(file_dx, file_dy, options, name, single)
+    unit, factor = resolve_height_unit(file_unit, options, name)
+    metadata = {"format": "csv", "height_unit": unit, "delimiter": delimiter or "whitespace"}
+    return HeightMap(z * factor, dx=dx, dy=dy, metadata=metadata, source=path)
+
+
+def _is_number(cell):
+    try:
+        float(cell)
+        return True
+    except ValueError:
+        return cell.lower() == "nan" or cell == ""

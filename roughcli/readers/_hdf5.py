@@ -1,0 +1,158 @@
+"""HDF5 height maps through h5py.
+
+The 2-D dataset named by ``--dataset``, or the only 2-D dataset in the file. Spacing from
+the dataset's ``dx``/``dy`` attributes in ``length_unit``, or from 1-D coordinate
+datasets ``x``/``y`` (uniform; their ``units`` or ``length_unit`` attribute). Height unit
+from ``height_unit`` or ``units``. Rows are read selectively when asked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputFormatError, MetadataError
+from ..heightmap import HeightMap, unit_to_mm
+
+__all__ = ["read", "iter_row_blocks"]
+
+
+def _attr_str(value):
+    if value is None:
+        return None
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.ndarray):
+        value = value.item() if value.size == 1 else value
+        if isinstance(value, bytes):
+            return value.decode()
+    return str(value)
+
+
+def _find_dataset(f, name, path):
+    import h5py
+
+    if name is not None:
+        if name not in f:
+            raise InputFormatError(f"dataset {name!r} not found in {path.name!r}")
+        ds = f[name]
+        if not isinstance(ds, h5py.Dataset) or ds.ndim != 2:
+            raise InputFormatError(f"{name!r} in {path.name!r} is not a 2-D dataset")
+        return ds
+    found = []
+    f.visititems(lambda n, o: found.append(n) if isinstance(o, h5py.Dataset) and o.ndim == 2 else None)
+    if not found:
+        raise InputFormatError(f"{path.name!r} has no 2-D dataset: it must hold a height map")
+    if len(found) > 1:
+        raise InputFormatError(
+            f"{path.name!r} has several 2-D datasets ({', '.join(found)}): choose one with --dataset"
+        )
+    return f[found[0]]
+
+
+def _spacing_from_coords(f, ds, axis_name, length):
+    if axis_name not in f:
+        return None
+    c = f[axis_name]
+    if c.ndim != 1 or c.shape[0] != length:
+        return None
+    values = np.asarray(c[()], dtype=float)
+    unit = _attr_str(c.attrs.get("units", c.attrs.get("length_unit")))
+    if unit is None:
+        raise MetadataError(
+            f"coordinate {axis_name!r} has no units attribute: add one or pass --pixel-size"
+        )
+    if length < 2:
+        return None
+    steps = np.diff(values)
+    if not np.allclose(steps, steps.mean(), rtol=1e-6, atol=0):
+        raise InputFormatError(f"coordinate {axis_name!r} is not uniformly spaced")
+    return float(abs(steps.mean()) * unit_to_mm(unit))
+
+
+def _metadata(f, ds, path, options):
+    from . import resolve_height_unit, resolve_spacing
+
+    ny, nx = ds.shape
+    attrs = ds.attrs
+    length_unit = _attr_str(attrs.get("length_unit"))
+    file_dx = file_dy = None
+    if "dx" in attrs or "dy" in attrs:
+        if length_unit is None:
+            raise MetadataError(
+                f"dataset {ds.name!r} in {path.name!r} has dx/dy but no length_unit attribute: "
+                f"add length_unit (m, mm, um, nm)"
+            )
+        factor = unit_to_mm(length_unit, "length_unit")
+        if "dx" in attrs:
+            file_dx = float(np.asarray(attrs["dx"]).item()) * factor
+        if "dy" in attrs:
+            file_dy = float(np.asarray(attrs["dy"]).item()) * factor
+    else:
+        file_dx = _spacing_from_coords(f, ds, "x", nx)
+        file_dy = _spacing_from_coords(f, ds, "y", ny)
+    if file_dx is None and file_dy is not None:
+        file_dx = file_dy
+    single = ny == 1 or nx == 1
+    dx, dy = resolve_spacing(file_dx, file_dy, options, path.name, single)
+    height_unit = _attr_str(attrs.get("height_unit", attrs.get("units")))
+    unit, factor = resolve_height_unit(height_unit, options, path.name)
+    meta = {"format": "hdf5", "dataset": ds.name, "height_unit": unit,
+            "length_unit": length_unit or "mm"}
+    return dx, dy, factor, meta
+
+
+def _open(path):
+    import h5py
+
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise InputFormatError(f"cannot open {path.name!r} as HDF5: {exc}") from None
+
+
+def read(path, options, rows=None) -> HeightMap:
+    with _open(path) as f:
+        ds = _find_dataset(f, options.dataset, path)
+        if not np.issubdtype(ds.dtype, np.number):
+            raise InputFormatError(f"dataset {ds.name!r} in {path.name!r} is not numeric")
+        dx, dy, factor, meta = _metadata(f, ds, path, options)
+        ny, nx = ds.shape
+        transpose = nx == 1 and ny > 1  # a single column is a single profile
+        if transpose:
+            heights = np.asarray(ds[:, 0], dtype=float)[None, :] * factor
+            return HeightMap(heights, dx=dy if np.isfinite(dy) else dx, dy=np.nan,
+                             metadata=meta, source=path)
+        if rows is None:
+            heights = np.asarray(ds[()], dtype=float) * factor
+            rows_arr = None
+        else:
+            rows_arr = np.unique(np.asarray(rows, dtype=int))
+            heights = np.asarray(ds[rows_arr, :], dtype=float) * factor
+        return HeightMap(heights, dx=dx, dy=dy, rows=rows_arr, full_shape=(ny, nx),
+                         metadata=meta, source=path)
+
+
+def iter_row_blocks(path, options, block_rows):
+    with _open(path) as f:
+        ds = _find_dataset(f, options.dataset, path)
+        _, _, factor, _ = _metadata(f, ds, path, options)
+        ny = ds.shape[0]
+        if ds.shape[1] == 1:
+            col = np.asarray(ds[:, 0], dtype=float)[None, :] * factor
+            yield np.array([0]), col, np.isfinite(col)
+            return
+        for start in range(0, ny, block_rows):
+            stop = min(ny, start + block_rows)
+            block = np.asarray(ds[start:stop, :], dtype=float) * factor
+            yield np.arange(start, stop), block, np.isfinite(block)
+
+
+def probe(path, options):
+    """(ny, nx, dx, dy, metadata) without reading the heights."""
+    with _open(path) as f:
+        ds = _find_dataset(f, options.dataset, path)
+        dx, dy, _, meta = _metadata(f, ds, path, options)
+        ny, nx = ds.shape
+        if nx == 1 and ny > 1:
+            return 1, ny, (dy if np.isfinite(dy) else dx), np.nan, meta
+        return ny, nx, dx, dy, meta

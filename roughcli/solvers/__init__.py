@@ -1,0 +1,161 @@
+"""One entry point for every contact solver (SPEC Sec. 6).
+
+:func:`make_solver` validates the arguments once per grid and returns a
+:class:`SectionSolver`; calling it on the gap of a section dispatches to the backend and
+then runs the backend-independent check (:func:`._common.check_solution`), which can
+downgrade a claimed success.
+
+Backends
+--------
+``clarabel``  cvxpy + Clarabel on the dense K: the paper's method, the reference.
+``fast``      an exact active-set method with FFT-applied K (``_fast.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from enum import Enum
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..kernel import InfluenceOperator, check_positive_definite
+from ._common import (
+    SOLVER_FAILED,
+    STATUS_MESSAGES,
+    SUCCESS_STATUSES,
+    BackendResult,
+    ContactSolution,
+    check_solution,
+)
+
+__all__ = [
+    "SolverName",
+    "SectionSolver",
+    "make_solver",
+    "solve_contact",
+    "ContactSolution",
+    "STATUS_MESSAGES",
+    "SUCCESS_STATUSES",
+    "DEFAULT_TOL",
+]
+
+DEFAULT_TOL = 1e-9
+
+
+class SolverName(str, Enum):
+    clarabel = "clarabel"
+    fast = "fast"
+
+
+def _backend_class(name: str):
+    if name == SolverName.clarabel.value:
+        from ._clarabel import ClarabelBackend
+
+        return ClarabelBackend
+    if name == SolverName.fast.value:
+        from ._fast import FastBackend
+
+        return FastBackend
+    raise ParameterError(
+        f"`solver` must be one of {', '.join(s.value for s in SolverName)}, got {name!r}"
+    )
+
+
+class SectionSolver:
+    """A solver prepared for one grid (K built once); call it once per section."""
+
+    def __init__(self, operator: InfluenceOperator, backend, *, tol: float):
+        self.operator = operator
+        self.backend = backend
+        self.tol = tol
+        self.name = backend.name
+
+    def __call__(
+        self, gap: np.ndarray, *, g0: float | None = None, load: float | None = None
+    ) -> ContactSolution:
+        """Solve one section.
+
+        Parameters
+        ----------
+        gap : ndarray, shape (n,) [mm]
+            Initial gap without the rigid approach: x^2/(2R) + r.
+        g0 : float [mm], optional
+            Rigid approach (displacement control). Exactly one of ``g0`` and ``load``.
+        load : float [N/mm], optional
+            Normal force per unit length (load control); g0 is then solved.
+        """
+        gap = np.asarray(gap, dtype=float)
+        if gap.shape != (self.operator.n,):
+            raise ParameterError(
+                f"`gap` must have shape ({self.operator.n},), got {gap.shape}"
+            )
+        if not np.all(np.isfinite(gap)):
+            raise ParameterError("`gap` has NaN or Inf values: fill or drop invalid points")
+        if (g0 is None) == (load is None):
+            raise ParameterError("give exactly one of `g0` (mm) and `load` (N/mm)")
+        if g0 is not None and not math.isfinite(g0):
+            raise ParameterError(f"`g0` must be a finite length in mm, got {g0!r}")
+        if load is not None and not (math.isfinite(load) and load >= 0):
+            raise ParameterError(f"`load` must be a non-negative force in N/mm, got {load!r}")
+        start = time.perf_counter()
+        try:
+            result = self.backend.solve(gap, g0=g0, load=load)
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
+            result = BackendResult(np.full_like(gap, np.nan), np.nan, False, 0,
+                                   f"{STATUS_MESSAGES[SOLVER_FAILED]}: {exc}")
+        elapsed = time.perf_counter() - start
+        return check_solution(self.operator, gap, result, tol=self.tol, solver=self.name,
+                              solve_time=elapsed, load=load)
+
+
+def make_solver(
+    operator: InfluenceOperator,
+    solver: str = "clarabel",
+    *,
+    tol: float = DEFAULT_TOL,
+    max_iter: int | None = None,
+    load_control: bool = False,
+) -> SectionSolver:
+    """Validate the solver arguments and prepare ``solver`` for the grid of ``operator``.
+
+    Parameters
+    ----------
+    operator : InfluenceOperator
+        K of the grid (built once, shared by every section).
+    solver : {"clarabel", "fast"}
+    tol : float [1]
+        Largest gap allowed on contact nodes and largest penetration, relative to the
+        section's largest initial interference.
+    max_iter : int, optional
+        Iteration limit of the backend (None: its default).
+    load_control : bool
+        True when sections will be solved with ``load``: the positive-definiteness check
+        of SPEC Sec. 4 then does not apply (pressures do not depend on l).
+    """
+    name = solver.value if isinstance(solver, Enum) else str(solver)
+    cls = _backend_class(name)
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol < 1):
+        raise ParameterError(f"`tol` must be a number in (0, 1), got {tol!r}")
+    if max_iter is not None and (not isinstance(max_iter, int) or max_iter < 1):
+        raise ParameterError("`max_iter` must be None or positive integer.")
+    if operator.boundary == "free" and not load_control:
+        check_positive_definite(operator.length, operator.reference_length)
+    return SectionSolver(operator, cls(operator, tol=tol, max_iter=max_iter), tol=tol)
+
+
+def solve_contact(
+    operator: InfluenceOperator,
+    gap: np.ndarray,
+    *,
+    g0: float | None = None,
+    load: float | None = None,
+    solver: str = "clarabel",
+    tol: float = DEFAULT_TOL,
+    max_iter: int | None = None,
+) -> ContactSolution:
+    """Solve one section in one call (see :func:`make_solver` to re-use K)."""
+    prepared = make_solver(operator, solver, tol=tol, max_iter=max_iter,
+                           load_control=load is not None)
+    return prepared(gap, g0=g0, load=load)
