@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import hashlib
 import math
+import multiprocessing
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-import multiprocessing
 
 import numpy as np
 
@@ -211,7 +211,7 @@ def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
     """Global attributes: how the file was made, every parameter, the inputs."""
     cfg = prep.config
     hm = prep.heightmap
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     cmd = command_line if command_line is not None else " ".join(sys.argv)
     attrs = {
         "title": "roughcontact: elastic contact of rough-surface sections (plane strain)",

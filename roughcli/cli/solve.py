@@ -1,9 +1,4 @@
-"""The ``roughcontact`` command line: parse, build a config, call the library, report.
-
-Exit codes: 0 success; 1 some sections failed and ``--strict`` was given; 2 bad input or
-usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
-(``--debug`` adds the traceback). Result files are written atomically, never partially.
-"""
+"""``roughcontact solve``: chosen y-sections of one height map to a NetCDF file."""
 
 from __future__ import annotations
 
@@ -11,85 +6,28 @@ import math
 import shlex
 import signal
 import sys
-import traceback
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from ._version import __version__
-from .errors import RoughContactError
-
-__all__ = ["app", "main", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
-           "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
-
-EXIT_OK = 0
-EXIT_FAILED_SECTIONS = 1
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
-EXIT_TERMINATED = 143
-
-app = typer.Typer(
-    name="roughcontact",
-    help="Elastic contact pressure of rough surfaces, section by section (plane strain).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
+from ._app import (
+    EXIT_FAILED_SECTIONS,
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+    Terminated,
+    app,
+    fail,
+    guarded,
+    stderr_console,
 )
 
-
-class Terminated(Exception):
-    """SIGTERM received."""
+__all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
 
 
 def _on_sigterm(signum, frame):
     raise Terminated()
-
-
-def _stderr():
-    from rich.console import Console
-
-    console = Console(stderr=True, highlight=False)
-    if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
-        console.width = 160
-    return console
-
-
-def fail(message: str, code: int = EXIT_BAD_INPUT):
-    """Print one error line and exit."""
-    _stderr().print(f"roughcontact: error: {message}", markup=False)
-    raise typer.Exit(code)
-
-
-def guarded(debug: bool, fn, *args, **kwargs):
-    """Run ``fn`` turning library errors into one line and an exit code."""
-    try:
-        return fn(*args, **kwargs)
-    except typer.Exit:
-        raise
-    except RoughContactError as exc:
-        if debug:
-            traceback.print_exc()
-        fail(str(exc), exc.exit_code)
-    except MemoryError:
-        if debug:
-            traceback.print_exc()
-        fail("out of memory: solve fewer or shorter sections, or use --solver fast")
-
-
-def _version(value: bool):
-    if value:
-        typer.echo(f"roughcontact {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _main(
-    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                          help="Print the version and exit.")] = False,
-):
-    """Elastic contact pressure of rough surfaces, section by section (plane strain)."""
 
 
 class SolverChoice(str, Enum):
@@ -115,7 +53,7 @@ class SummaryFormat(str, Enum):
     none = "none"
 
 
-def _g0(value: Optional[str]):
+def _g0(value: str | None):
     if value is None or value == "auto":
         return value
     try:
@@ -131,32 +69,32 @@ def _g0(value: Optional[str]):
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map: HDF5 (.h5) or text matrix (.csv, .txt).",
                                           show_default=False)],
-    sections: Annotated[Optional[str], typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row).")] = None,
+    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row).")] = None,
     all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
-    every: Annotated[Optional[int], typer.Option(help="Solve every K-th row.")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML config; flags override it.")] = None,
-    output: Annotated[Optional[Path], typer.Option("-o", "--output", help="NetCDF result file [default: <input stem>.contact.nc].")] = None,
+    every: Annotated[int | None, typer.Option(help="Solve every K-th row.")] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML config; flags override it.")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file [default: <input stem>.contact.nc].")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
-    g0: Annotated[Optional[str], typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq.")] = None,
-    load: Annotated[Optional[float], typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
-    reference_length: Annotated[Optional[float], typer.Option(help="Reference length l of the logarithm in mm [default 1].")] = None,
-    boundary: Annotated[Optional[BoundaryChoice], typer.Option(help="free (the paper) or periodic.")] = None,
-    modulus1: Annotated[Optional[float], typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
-    poisson1: Annotated[Optional[float], typer.Option(help="Poisson's ratio of the rough body.")] = None,
-    radius1: Annotated[Optional[float], typer.Option(help="Radius of the rough body in mm (inf: flat).")] = None,
-    modulus2: Annotated[Optional[float], typer.Option(help="Young's modulus of the counter-body, Pa.")] = None,
-    poisson2: Annotated[Optional[float], typer.Option(help="Poisson's ratio of the counter-body.")] = None,
-    radius2: Annotated[Optional[float], typer.Option(help="Radius of the counter-body in mm (inf: flat).")] = None,
-    solver: Annotated[Optional[SolverChoice], typer.Option(help="fast (default) or clarabel (the paper's QP).")] = None,
-    tol: Annotated[Optional[float], typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")] = None,
-    max_iter: Annotated[Optional[int], typer.Option(help="Solver iteration limit.")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="Processes for sections [default: the machine's cores].")] = None,
-    pixel_size: Annotated[Optional[float], typer.Option(help="Grid spacing in mm, where the file does not say.")] = None,
-    height_unit: Annotated[Optional[str], typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
-    level: Annotated[Optional[LevelChoice], typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
-    dataset: Annotated[Optional[str], typer.Option(help="HDF5 dataset holding the heights.")] = None,
-    fields: Annotated[Optional[bool], typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section.")] = None,
-    compress: Annotated[Optional[bool], typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")] = None,
+    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq.")] = None,
+    load: Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
+    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm [default 1].")] = None,
+    boundary: Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")] = None,
+    modulus1: Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
+    poisson1: Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")] = None,
+    radius1: Annotated[float | None, typer.Option(help="Radius of the rough body in mm (inf: flat).")] = None,
+    modulus2: Annotated[float | None, typer.Option(help="Young's modulus of the counter-body, Pa.")] = None,
+    poisson2: Annotated[float | None, typer.Option(help="Poisson's ratio of the counter-body.")] = None,
+    radius2: Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (inf: flat).")] = None,
+    solver: Annotated[SolverChoice | None, typer.Option(help="fast (default) or clarabel (the paper's QP).")] = None,
+    tol: Annotated[float | None, typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")] = None,
+    max_iter: Annotated[int | None, typer.Option(help="Solver iteration limit.")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes for sections [default: the machine's cores].")] = None,
+    pixel_size: Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say.")] = None,
+    height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
+    level: Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
+    dataset: Annotated[str | None, typer.Option(help="HDF5 dataset holding the heights.")] = None,
+    fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section.")] = None,
+    compress: Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")] = None,
     summary: Annotated[SummaryFormat, typer.Option(help="table (stderr), json or csv (stdout), none.")] = SummaryFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any section failed.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
@@ -164,7 +102,7 @@ def solve(
 ):
     """Solve the contact problem on chosen y-sections of a height map; write NetCDF."""
     signal.signal(signal.SIGTERM, _on_sigterm)
-    from .sections import parse_positions
+    from ..sections import parse_positions
 
     flags = dict(
         body1__modulus=modulus1, body1__poisson=poisson1, body1__radius=radius1,
@@ -184,7 +122,7 @@ def solve(
         fail("give only one of --sections, --every and --all-sections")
 
     def _build():
-        from .config import build_config
+        from ..config import build_config
 
         extra = {}
         if section_flags:
@@ -198,14 +136,14 @@ def solve(
         return cfg
 
     cfg = guarded(debug, _build)
-    from .output import check_output_path, default_output_path, write_netcdf
-    from .pipeline import prepare, run
+    from ..output import check_output_path, default_output_path, write_netcdf
+    from ..pipeline import prepare, run
 
     out_path = output if output is not None else default_output_path(input)
     guarded(debug, check_output_path, out_path, overwrite)
     prep = guarded(debug, prepare, input, cfg)
 
-    console = _stderr()
+    console = stderr_console()
     done = [0]
     total = len(prep.rows)
     show_progress = not quiet and sys.stderr.isatty()
@@ -242,7 +180,7 @@ def solve(
 
     failed = result.failed
     if not quiet or summary in (SummaryFormat.json, SummaryFormat.csv):
-        _print_summary(result.dataset, summary, console, written)
+        print_summary(result.dataset, summary, console, written)
     if failed:
         listing = ", ".join(f"y={s.y:g} ({s.status_message})" for s in failed[:10])
         more = f" and {len(failed) - 10} more" if len(failed) > 10 else ""
@@ -252,8 +190,8 @@ def solve(
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
-def _print_summary(ds, fmt, console, written=None):
-    from .report import rows_to_csv, rows_to_json, run_parameters, summary_rows
+def print_summary(ds, fmt, console, written=None):
+    from ..report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
     rows = summary_rows(ds)
     if fmt == SummaryFormat.json:
@@ -273,7 +211,7 @@ def summary_table(ds, rows=None):
     """A rich table of the per-section results."""
     from rich.table import Table
 
-    from .report import summary_rows
+    from ..report import summary_rows
 
     rows = rows if rows is not None else summary_rows(ds)
     a = ds.attrs
@@ -302,16 +240,3 @@ def summary_table(ds, rows=None):
             cells.append("nan" if v is None else fmt.format(v))
         table.add_row(*(escape(c) for c in cells))
     return table
-
-
-def main():
-    """Console-script entry point."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        _stderr().print("roughcontact: error: interrupted", markup=False)
-        sys.exit(EXIT_INTERRUPTED)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,36 @@
+# roughcontact: `make demo` and `make test` do all the set-up on a fresh machine.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+OUT    := out
+export MPLBACKEND := Agg
+
+.PHONY: demo test bench lint clean install
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+# The paper's five sections of the (synthetic) plateau-honed liner, summary on stderr.
+demo: $(STAMP)
+	mkdir -p $(OUT)
+	$(BIN)/roughcontact solve sample_data/liner.h5 --config configs/paper-liner.toml \
+		--fields --overwrite -o $(OUT)/liner.contact.nc
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_solvers.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check roughcli tests benchmarks scripts
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache .hypothesis *.egg-info
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

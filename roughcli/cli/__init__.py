@@ -1,0 +1,22 @@
+"""The ``roughcontact`` command line: parse, build a config, call the library, report.
+
+Exit codes: 0 success; 1 some sections failed and ``--strict`` was given; 2 bad input or
+usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
+(``--debug`` adds the traceback). Result files are written atomically, never partially.
+Each command lives in its own module and registers itself on ``app``; rich is used only
+in this package.
+"""
+
+from . import solve  # noqa: E402,F401  (registers `solve`)
+from ._app import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED_SECTIONS,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    app,
+    main,
+)
+
+__all__ = ["app", "main", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED"]

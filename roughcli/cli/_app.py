@@ -1,0 +1,97 @@
+"""The Typer app shared by every command, exit codes and the error guard.
+
+Exit codes: 0 success; 1 some sections failed and ``--strict`` was given; 2 bad input or
+usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
+(``--debug`` adds the traceback). Result files are written atomically, never partially.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from typing import Annotated
+
+import typer
+
+from .._version import __version__
+from ..errors import RoughContactError
+
+__all__ = ["app", "main", "fail", "guarded", "stderr_console", "Terminated", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
+
+EXIT_OK = 0
+EXIT_FAILED_SECTIONS = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+app = typer.Typer(
+    name="roughcontact",
+    help="Elastic contact pressure of rough surfaces, section by section (plane strain).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+class Terminated(Exception):
+    """SIGTERM received."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def stderr_console():
+    from rich.console import Console
+
+    console = Console(stderr=True, highlight=False)
+    if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
+        console.width = 160
+    return console
+
+
+def fail(message: str, code: int = EXIT_BAD_INPUT):
+    """Print one error line and exit."""
+    stderr_console().print(f"roughcontact: error: {message}", markup=False)
+    raise typer.Exit(code)
+
+
+def guarded(debug: bool, fn, *args, **kwargs):
+    """Run ``fn`` turning library errors into one line and an exit code."""
+    try:
+        return fn(*args, **kwargs)
+    except typer.Exit:
+        raise
+    except RoughContactError as exc:
+        if debug:
+            traceback.print_exc()
+        fail(str(exc), exc.exit_code)
+    except MemoryError:
+        if debug:
+            traceback.print_exc()
+        fail("out of memory: solve fewer or shorter sections, or use --solver fast")
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"roughcontact {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+):
+    """Elastic contact pressure of rough surfaces, section by section (plane strain)."""
+
+
+def main():
+    """Console-script entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        stderr_console().print("roughcontact: error: interrupted", markup=False)
+        sys.exit(EXIT_INTERRUPTED)
+
