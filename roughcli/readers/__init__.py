@@ -1,15 +1,31 @@
 """Height-map readers: one module per format, one registry, one entry point.
 
 :func:`read_heightmap` picks the reader from the file's extension, confirms it by the
-file's magic bytes where the format has them, and returns a :class:`HeightMap` in mm.
-Readers never guess physical metadata: pixel size and height unit come from the file or
-from :class:`ReadOptions`, and a conflict between the two is an error.
+file's magic bytes where the format has them (HDF5 ``\\x89HDF``, ZIP ``PK``, gzip
+``\\x1f\\x8b``, NetCDF-3 ``CDF``), and returns a :class:`HeightMap` in mm. Readers never
+guess physical metadata: pixel size and units come from the file or from
+:class:`ReadOptions`, and a conflict between the two is an error.
+
+Formats (``docs/formats.md`` says how each one's metadata is taken)
+-------------------------------------------------------------------
+``.h5 .hdf5 .hdf``            HDF5 (``_hdf5``), read partially
+``.nc .nc4 .cdf .netcdf``     NetCDF-4 (an HDF5 file underneath: told from ``.h5`` by its
+                              extension) or NetCDF-3 (``_netcdf``), read partially
+``.x3p``                      ISO 5436-2 (``_x3p``)
+``.csv .txt .dat .asc .tsv``  text matrix of heights (``_csv``), or a line scan
+                              (``_linescan``) when a ``# columns = x, z`` (or ``z``)
+                              header line says so
+``.prf``                      line scan (``_linescan``)
+``<any text>.gz``             gzip-compressed text of the above
+``.sur .opd .plu .datx ...``  handed to SurfaceTopography (``pip install 'roughcli[formats]'``)
 """
 
 from __future__ import annotations
 
+import gzip
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +41,8 @@ __all__ = [
     "READERS",
     "resolve_spacing",
     "resolve_height_unit",
+    "resolve_length_unit",
+    "open_text",
 ]
 
 
@@ -33,13 +51,18 @@ class ReadOptions:
     """What the user says about a file; None means "take it from the file".
 
     pixel_size : float [mm] or None      dx (and dy, if the file gives neither)
-    height_unit : str or None            m, mm, um, nm
+    height_unit : str or None            m, mm, um (µm), nm
     dataset : str or None                HDF5/NetCDF variable name
+    length_unit : str or None            unit of x coordinates in a line scan
+    resample : bool                      resample a non-uniform line scan onto a uniform
+                                         grid (linear); otherwise non-uniform x is an error
     """
 
     pixel_size: float | None = None
     height_unit: str | None = None
     dataset: str | None = None
+    length_unit: str | None = None
+    resample: bool = False
 
 
 def _check_path(path: Path) -> Path:
@@ -59,43 +82,143 @@ def _magic(path: Path, n: int = 8) -> bytes:
 
 
 HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+ZIP_MAGIC = b"PK\x03\x04"
+GZIP_MAGIC = b"\x1f\x8b"
+NETCDF3_MAGIC = b"CDF"
+
+# Formats SurfaceTopography reads (the optional extra ``roughcli[formats]``).
+SURFACETOPOGRAPHY_EXTENSIONS = (
+    ".sur", ".opd", ".opdx", ".plu", ".plux", ".datx", ".al3d", ".mnt", ".nms", ".di",
+    ".ibw", ".sdf", ".vk3", ".vk4", ".vk6", ".lext", ".mi", ".nid", ".ezd", ".gwy",
+    ".tmd", ".zon", ".os3d", ".spm", ".fld", ".frt",
+)
 
 # extension -> reader module name (imported lazily)
 READERS = {
     ".h5": "hdf5",
     ".hdf5": "hdf5",
     ".hdf": "hdf5",
+    ".nc": "netcdf",
+    ".nc4": "netcdf",
+    ".cdf": "netcdf",
+    ".netcdf": "netcdf",
+    ".x3p": "x3p",
     ".csv": "csv",
     ".txt": "csv",
     ".dat": "csv",
     ".asc": "csv",
     ".tsv": "csv",
+    ".prf": "linescan",
+    **{ext: "surfacetopography" for ext in SURFACETOPOGRAPHY_EXTENSIONS},
 }
+
+_TEXT = {"csv", "linescan"}
+_COLUMNS = re.compile(r"^\s*#\s*columns\s*[=:]", re.IGNORECASE)
+
+
+def _module(name: str):
+    import importlib
+
+    return importlib.import_module(f"._{name}", __name__)
+
+
+class _GzipTextPath(type(Path())):
+    """A path whose ``read_text`` decompresses gzip: lets the text readers read ``.gz``."""
+
+    def read_text(self, encoding=None, errors=None):
+        try:
+            with gzip.open(self, "rt", encoding=encoding or "utf-8", errors=errors) as fh:
+                return fh.read()
+        except (OSError, EOFError) as exc:
+            raise InputFormatError(f"{self.name!r} is not a valid gzip file: {exc}") from None
+
+
+def open_text(path: Path) -> str:
+    """The whole text of ``path`` (UTF-8, BOM dropped), gunzipped if it is gzip."""
+    path = Path(path)
+    try:
+        if _magic(path, 2) == GZIP_MAGIC:
+            return _GzipTextPath(path).read_text(encoding="utf-8-sig")
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise InputFormatError(
+            f"{path.name!r} is not a text file (not UTF-8): check the file or its extension"
+        ) from None
+
+
+def _head_text(path: Path, gz: bool, nbytes: int = 16384) -> bytes:
+    if gz:
+        try:
+            with gzip.open(path, "rb") as fh:
+                return fh.read(nbytes)
+        except (OSError, EOFError) as exc:
+            raise InputFormatError(f"{path.name!r} is not a valid gzip file: {exc}") from None
+    with open(path, "rb") as fh:
+        return fh.read(nbytes)
+
+
+def _effective_suffix(path: Path) -> tuple[str, bool]:
+    """(extension without .gz, gzip-compressed by name)."""
+    suffixes = [s.lower() for s in path.suffixes]
+    if suffixes and suffixes[-1] == ".gz":
+        return (suffixes[-2] if len(suffixes) > 1 else ""), True
+    return (suffixes[-1] if suffixes else ""), False
+
+
+def _text_kind(path: Path, gz: bool, default: str) -> str:
+    """``linescan`` if a ``# columns =`` header line is there, else ``default``."""
+    head = _head_text(path, gz)
+    if b"\x00" in head:
+        raise InputFormatError(
+            f"{path.name!r} is binary, not a text file of heights: check the file or its extension"
+        )
+    for line in head.decode("utf-8", errors="replace").splitlines():
+        if _COLUMNS.match(line):
+            return "linescan"
+    return default
 
 
 def reader_for(path: Path):
     """The reader module for ``path``: by extension, confirmed by magic bytes."""
-    from . import _csv, _hdf5
-
-    modules = {"hdf5": _hdf5, "csv": _csv}
-    ext = path.suffix.lower()
+    path = Path(path)
+    ext, gz_name = _effective_suffix(path)
     magic = _magic(path)
+    gz = magic.startswith(GZIP_MAGIC)
+    if gz_name and not gz:
+        raise InputFormatError(f"{path.name!r} ends in .gz but is not gzip-compressed")
     name = READERS.get(ext)
+    if gz:
+        if name not in _TEXT:
+            raise InputFormatError(
+                f"{path.name!r} is gzip-compressed: only text files (.csv.gz, .txt.gz, "
+                f".prf.gz, ...) are read compressed; decompress it first"
+            )
+        return _module(_text_kind(path, True, name))
     if name is None:
         # Unknown extension: only the magic bytes may decide.
         if magic.startswith(HDF5_MAGIC):
-            return _hdf5
+            return _module("hdf5")
         raise InputFormatError(
             f"unknown file type {ext or '(no extension)'!r} for {path.name!r}: "
-            f"supported are {', '.join(sorted(set(READERS)))}"
+            f"supported are {', '.join(sorted(set(READERS)))} (docs/formats.md)"
         )
     if name == "hdf5" and not magic.startswith(HDF5_MAGIC):
         raise InputFormatError(f"{path.name!r} has an HDF5 extension but is not an HDF5 file")
-    if name == "csv" and (magic.startswith(HDF5_MAGIC) or b"\x00" in _magic(path, 4096)):
+    if name == "netcdf" and not (magic.startswith(HDF5_MAGIC) or magic.startswith(NETCDF3_MAGIC)):
         raise InputFormatError(
-            f"{path.name!r} is binary, not a text matrix of heights: check the file or its extension"
+            f"{path.name!r} has a NetCDF extension but is neither NetCDF-4 (HDF5) nor NetCDF-3"
         )
-    return modules[name]
+    if name == "x3p" and not magic.startswith(ZIP_MAGIC):
+        raise InputFormatError(
+            f"{path.name!r} has the .x3p extension but is not a ZIP archive: not an ISO 5436-2 file"
+        )
+    if name in _TEXT:
+        if magic.startswith(HDF5_MAGIC):
+            raise InputFormatError(
+                f"{path.name!r} is binary, not a text file of heights: check the file or its extension"
+            )
+        return _module(_text_kind(path, False, name))
+    return _module(name)
 
 
 def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> HeightMap:
@@ -106,12 +229,17 @@ def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> Heigh
     path : str or Path
     options : ReadOptions
     rows : sequence of int, optional
-        Read only these rows where the format allows it (HDF5); others read everything.
+        Read only these rows where the format allows it (HDF5, NetCDF); others read
+        everything.
     """
     path = _check_path(Path(path))
     options = options or ReadOptions()
     reader = reader_for(path)
-    hm = reader.read(path, options, rows=rows)
+    if reader.__name__.endswith("._csv") and _magic(path, 2) == GZIP_MAGIC:
+        hm = reader.read(_GzipTextPath(path), options, rows=rows)
+        hm = replace(hm, source=Path(path), metadata={**hm.metadata, "compression": "gzip"})
+    else:
+        hm = reader.read(path, options, rows=rows)
     if not np.isfinite(hm.heights[np.asarray(hm.valid_mask)]).all():
         raise InputFormatError(f"{path.name!r} has Inf heights: remove or mask them")
     return hm
@@ -120,7 +248,8 @@ def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> Heigh
 def iter_row_blocks(path, options: ReadOptions | None = None, block_rows: int = 512):
     """Yield (row_indices, heights [mm], valid) blocks of the whole map, for chunked passes.
 
-    Only formats that read partially (HDF5) stream; the others yield the whole map once.
+    Only formats that read partially (HDF5, NetCDF) stream; the others yield the whole
+    map once.
     """
     path = _check_path(Path(path))
     options = options or ReadOptions()
@@ -128,7 +257,7 @@ def iter_row_blocks(path, options: ReadOptions | None = None, block_rows: int = 
     if hasattr(reader, "iter_row_blocks"):
         yield from reader.iter_row_blocks(path, options, block_rows)
     else:
-        hm = reader.read(path, options, rows=None)
+        hm = read_heightmap(path, options, rows=None)
         yield hm.row_index, hm.heights, hm.valid_mask
 
 
@@ -177,5 +306,25 @@ def resolve_height_unit(file_unit: str | None, options: ReadOptions, name: str) 
             raise MetadataError(
                 f"--height-unit {given} conflicts with the file's height unit {unit}: "
                 f"drop --height-unit or fix the file"
+            )
+    return unit, unit_to_mm(unit)
+
+
+def resolve_length_unit(file_unit: str | None, options: ReadOptions, name: str) -> tuple[str, float]:
+    """(unit, factor to mm) for x coordinates, from the file, else from --length-unit."""
+    given = parse_unit(options.length_unit, "--length-unit") if options.length_unit else None
+    if file_unit is None:
+        if given is None:
+            raise MetadataError(
+                f"the unit of x could not be read from {name!r}; you must provide it "
+                f"with --length-unit (m, mm, um, nm) or a header '# columns = x [mm], z [um]'"
+            )
+        unit = given
+    else:
+        unit = parse_unit(file_unit, f"unit of x in {name!r}")
+        if given is not None and given != unit:
+            raise MetadataError(
+                f"--length-unit {given} conflicts with the file's x unit {unit}: "
+                f"drop --length-unit or fix the file"
             )
     return unit, unit_to_mm(unit)

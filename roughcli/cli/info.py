@@ -1,0 +1,103 @@
+"""``roughcontact info FILE``: what a height-map file holds, as a table or JSON."""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, guarded
+
+__all__ = ["info", "info_table"]
+
+
+class LevelChoice(str, Enum):
+    plane = "plane"
+    mean = "mean"
+    none = "none"
+
+
+def _fmt(value, spec="{:.6g}"):
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return spec.format(value)
+    return str(value)
+
+
+def info_table(d: dict):
+    """A rich table of :func:`roughcli.info.describe`'s result."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=f"{Path(d['file']).name} ({d['format']})", title_justify="left",
+                  show_header=True)
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    ny, nx = d["shape"]
+    sx, sy = d["size_mm"]
+    dx, dy = d["spacing_mm"]
+    units = d["file_units"]
+    pk, vl = d["highest_peak_at_mm"], d["deepest_valley_at_mm"]
+    y0, y1 = d["section_y_range_mm"]
+    rows = [
+        ("shape (rows y x columns x)", f"{ny} x {nx}", ""),
+        ("physical size x, y", f"{_fmt(sx)} x {_fmt(sy)}", "mm"),
+        ("spacing dx, dy", f"{_fmt(dx)}, {_fmt(dy)}", "mm"),
+        ("units in the file (heights, lengths)", f"{units['heights']}, {units['lengths']}", ""),
+        ("invalid points", f"{d['n_invalid']} of {d['n_points']} ({d['invalid_fraction']:.2%})", ""),
+        ("rows with invalid points", f"{d['rows_with_invalid']} (mostly invalid: {d['rows_mostly_invalid']})", ""),
+        ("levelling", d["levelling"], ""),
+        ("Sq", _fmt(d["sq_mm"], "{:.4e}"), "mm"),
+        ("Ssk", _fmt(d["ssk"], "{:.4f}"), "1"),
+        ("Sku", _fmt(d["sku"], "{:.4f}"), "1"),
+        ("highest peak (at x, y)", f"{_fmt(d['highest_peak_mm'], '{:.4e}')} "
+                                   f"({_fmt(pk[0], '{:.4g}')}, {_fmt(pk[1], '{:.4g}')})", "mm"),
+        ("deepest valley (at x, y)", f"{_fmt(d['deepest_valley_mm'], '{:.4e}')} "
+                                     f"({_fmt(vl[0], '{:.4g}')}, {_fmt(vl[1], '{:.4g}')})", "mm"),
+        ("sections: y range", f"{_fmt(y0)} to {_fmt(y1)} ({d['n_sections']} rows)", "mm"),
+    ]
+    for q, v, u in rows:
+        table.add_row(escape(q), escape(v), escape(u))
+    return table
+
+
+@app.command()
+def info(
+    input: Annotated[Path, typer.Argument(help="Height map: .h5, .nc, .x3p, .csv, .txt, .prf (also .gz), ...",
+                                          show_default=False)],
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON on stdout instead of a table.")] = False,
+    pixel_size: Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say.")] = None,
+    height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
+    length_unit: Annotated[str | None, typer.Option(help="Unit of x in a line scan (m, mm, um, nm), where the file does not say.")] = None,
+    resample: Annotated[bool, typer.Option(help="Resample a non-uniform line scan onto uniform x (linear).")] = False,
+    dataset: Annotated[str | None, typer.Option(help="HDF5/NetCDF variable holding the heights.")] = None,
+    level: Annotated[LevelChoice, typer.Option(help="Reference surface: plane, mean, none.")] = LevelChoice.plane,
+    debug: Annotated[bool, typer.Option(help="Show tracebacks.")] = False,
+):
+    """Shape, size, spacing, units, invalid points and height parameters of a height map."""
+    import warnings
+
+    from ..info import describe
+    from ..readers import ReadOptions
+
+    options = ReadOptions(pixel_size=pixel_size, height_unit=height_unit, dataset=dataset,
+                          length_unit=length_unit, resample=resample)
+    from ._app import stderr_console
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        d = guarded(debug, describe, input, options, level.value)
+    for w in caught:
+        stderr_console().print(f"roughcontact: warning: {w.message}", markup=False)
+    if json_out:
+        sys.stdout.write(json.dumps(d, indent=2, ensure_ascii=False) + "\n")
+        return
+    from rich.console import Console
+
+    Console(highlight=False).print(info_table(d))

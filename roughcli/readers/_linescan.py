@@ -1,0 +1,179 @@
+"""Line scans (stylus profiles) in text: two columns x, z, or a single column z.
+
+How a line scan is told from a text matrix
+------------------------------------------
+A two-column text file could be an x, z profile or a height matrix two pixels wide, so
+roughcontact never guesses. A text file is read as a line scan when
+
+- a header line names its columns: ``# columns = x, z`` (or ``# columns = z`` for a
+  single column of heights); units may be given in brackets,
+  ``# columns = x [mm], z [um]``; or
+- its extension is ``.prf`` (profile); the columns are then x, z if there are two and
+  z if there is one.
+
+Any other ``.csv``/``.txt``/``.dat`` file is a matrix of heights (rows = y), read by
+``_csv``. Each of these may be gzip-compressed (``.csv.gz``, ``.txt.gz``, ``.prf.gz``).
+
+Metadata (header lines ``# key = value [unit]``, as in the matrix reader)
+-------------------------------------------------------------------------
+- unit of x: the bracket in ``columns``, else ``# x_unit = mm`` / ``# length_unit = mm``,
+  else ``--length-unit``;
+- unit of z: the bracket in ``columns``, else ``# height_unit = um`` / ``# units = um``,
+  else ``--height-unit``;
+- single column: spacing from ``# dx = 0.5 um``, else ``--pixel-size`` (mm).
+
+Non-uniform x
+-------------
+x must increase strictly. It counts as uniform when every x lies within 1 % of a step of
+the straight line from its first to its last value (tolerates printed rounding).
+Otherwise reading fails, unless ``ReadOptions(resample=True)`` (``--resample``) is given:
+the profile is then interpolated linearly onto the same number of uniformly spaced points
+over the same x range, and ``metadata["resampled"]`` says so. A NaN z is an invalid point.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import InputFormatError, MetadataError
+from ..heightmap import HeightMap
+
+__all__ = ["read", "parse_columns", "UNIFORM_TOLERANCE"]
+
+UNIFORM_TOLERANCE = 0.01  # of a step
+
+_COLUMNS = re.compile(r"^\s*#\s*columns\s*[=:]\s*(.*?)\s*$", re.IGNORECASE)
+_COL = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*$")
+
+
+def parse_columns(spec: str, name: str):
+    """``'x [mm], z [um]'`` -> [('x', 'mm'), ('z', 'um')]; units may be None."""
+    parts = [p for p in re.split(r"[,;\t]|\s{2,}", spec) if p.strip()]
+    if len(parts) == 1 and " " in parts[0].strip() and "[" not in parts[0]:
+        parts = parts[0].split()
+    cols = []
+    for p in parts:
+        m = _COL.match(p)
+        if not m:
+            raise InputFormatError(f"{name!r}: cannot read column {p.strip()!r} in '# columns = {spec}'")
+        cols.append((m.group(1).lower(), m.group(2) or None))
+    names = [c[0] for c in cols]
+    if names not in (["x", "z"], ["z"]):
+        raise InputFormatError(
+            f"{name!r}: '# columns = {spec}' must name x, z (a line scan) or z (heights only)"
+        )
+    return cols
+
+
+def _header_value(meta, *keys):
+    for k in keys:
+        if k in meta:
+            return meta[k]
+    return None
+
+
+def read(path, options, rows=None) -> HeightMap:
+    from . import open_text, resolve_height_unit, resolve_length_unit, resolve_spacing
+    from ._csv import _length, parse_header
+
+    name = path.name
+    lines = open_text(path).splitlines()
+    header = [ln for ln in lines if ln.lstrip().startswith("#")]
+    cols = None
+    for ln in header:
+        m = _COLUMNS.match(ln)
+        if m:
+            cols = parse_columns(m.group(1), name)
+    data_lines = [(i + 1, ln) for i, ln in enumerate(lines)
+                  if ln.strip() and not ln.lstrip().startswith("#")]
+    if not data_lines:
+        raise InputFormatError(f"{name!r} has no data lines")
+    first = data_lines[0][1]
+    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
+    table = []
+    width = None
+    for lineno, line in data_lines:
+        cells = line.split() if delimiter is None else [c.strip() for c in line.split(delimiter)]
+        if delimiter is not None and cells and cells[-1] == "":
+            cells = cells[:-1]
+        if width is None:
+            width = len(cells)
+        elif len(cells) != width:
+            raise InputFormatError(
+                f"{name!r} line {lineno}: {len(cells)} values where the first line has {width}"
+            )
+        try:
+            table.append([np.nan if c.lower() in ("nan", "") else float(c) for c in cells])
+        except ValueError:
+            raise InputFormatError(f"{name!r} line {lineno}: {line.strip()!r} is not numbers") from None
+    data = np.asarray(table, dtype=float)
+    if cols is None:
+        if width not in (1, 2):
+            raise InputFormatError(
+                f"{name!r}: a line scan has 1 (z) or 2 (x, z) columns, this file has {width}"
+            )
+        cols = [("x", None), ("z", None)] if width == 2 else [("z", None)]
+    if width != len(cols):
+        raise InputFormatError(
+            f"{name!r}: the header names {len(cols)} columns, the data have {width}"
+        )
+    if data.shape[0] < 2:
+        raise InputFormatError(f"{name!r} holds a single point: a profile needs at least 2")
+    meta = parse_header(header)
+    z_unit = cols[-1][1]
+    if z_unit is None:
+        entry = _header_value(meta, "height_unit", "units", "z_unit")
+        z_unit = entry[0] if entry else None
+    unit, factor = resolve_height_unit(z_unit, options, name)
+    z = data[:, -1] * factor
+    metadata = {"format": "linescan", "height_unit": unit, "columns": ", ".join(c[0] for c in cols)}
+
+    if len(cols) == 1:
+        file_dx = _length(meta, "dx", name)
+        dx, _ = resolve_spacing(file_dx, None, options, name, True)
+        return HeightMap(z[None, :], dx=dx, dy=np.nan, metadata=metadata, source=path)
+
+    x_unit = cols[0][1]
+    if x_unit is None:
+        entry = _header_value(meta, "x_unit", "length_unit")
+        x_unit = entry[0] if entry else None
+    lunit, lfactor = resolve_length_unit(x_unit, options, name)
+    metadata["length_unit"] = lunit
+    x = data[:, 0] * lfactor
+    if not np.all(np.isfinite(x)):
+        raise InputFormatError(f"{name!r}: the x column has NaN values; every point needs its x")
+    if x[-1] < x[0]:
+        x, z = x[::-1], z[::-1]
+    steps = np.diff(x)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise InputFormatError(
+            f"{name!r}: x must increase strictly; it does not at x = {x[i + 1]:g} mm "
+            f"(point {i + 2})"
+        )
+    n = x.size
+    h = (x[-1] - x[0]) / (n - 1)
+    deviation = np.abs(x - (x[0] + h * np.arange(n))).max() / h
+    if deviation > UNIFORM_TOLERANCE:
+        if not options.resample:
+            raise InputFormatError(
+                f"{name!r}: x is not uniformly spaced (steps from {steps.min():.6g} to "
+                f"{steps.max():.6g} mm): pass --resample to interpolate linearly onto "
+                f"{n} uniform points"
+            )
+        valid = np.isfinite(z)
+        if valid.sum() < 2:
+            raise InputFormatError(f"{name!r}: fewer than 2 valid points, cannot resample")
+        xu = x[0] + h * np.arange(n)
+        zu = np.interp(xu, x[valid], z[valid])
+        # a uniform point is invalid if its nearest measured neighbours are both invalid
+        right = np.clip(np.searchsorted(x, xu), 1, n - 1)
+        zu[~(valid[right - 1] | valid[right])] = np.nan
+        z = zu
+        metadata.update(resampled="linear, onto uniform x", original_step_min_mm=float(steps.min()),
+                        original_step_max_mm=float(steps.max()))
+    dx, _ = resolve_spacing(float(h), None, options, name, True)
+    metadata["x_start_mm"] = float(x[0])
+    return HeightMap(z[None, :], dx=dx, dy=np.nan, metadata=metadata, source=path)

@@ -1,0 +1,171 @@
+"""NetCDF height maps through xarray (NetCDF-4 with engine h5netcdf, NetCDF-3 with scipy).
+
+The variable named by ``--dataset``, or the only 2-D data variable (a 1-D one is a single
+profile). Its dimensions are (y, x) or (x, y) by their names; other names are taken as
+(rows = y, columns = x). Spacing from the 1-D coordinates of those dimensions (uniform,
+with a ``units`` attribute), else from ``dx``/``dy`` attributes of the variable with a
+``length_unit`` attribute, else from ``--pixel-size``. Height unit from the variable's
+``units`` attribute, else ``--height-unit``. ``_FillValue``, ``scale_factor`` and
+``add_offset`` are applied by xarray (CF); NaN heights are invalid points. Rows are read
+lazily: only the rows asked for are loaded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputFormatError, MetadataError
+from ..heightmap import HeightMap, unit_to_mm
+
+__all__ = ["read", "iter_row_blocks", "probe"]
+
+_Y_NAMES = ("y", "Y", "lat", "row", "rows", "ny")
+_X_NAMES = ("x", "X", "lon", "col", "column", "columns", "nx")
+
+
+def _open(path):
+    import xarray as xr
+
+    from . import NETCDF3_MAGIC, _magic
+
+    engine = "scipy" if _magic(path, 3) == NETCDF3_MAGIC else "h5netcdf"
+    try:
+        return xr.open_dataset(path, engine=engine, decode_times=False)
+    except Exception as exc:  # noqa: BLE001 -- any backend failure means "not readable"
+        raise InputFormatError(f"cannot open {path.name!r} as NetCDF: {exc}") from None
+
+
+def _variable(ds, name, path):
+    if name is not None:
+        if name not in ds.variables:
+            raise InputFormatError(
+                f"variable {name!r} not found in {path.name!r}; it has {', '.join(ds.data_vars)}"
+            )
+        var = ds[name]
+        if var.ndim not in (1, 2):
+            raise InputFormatError(f"{name!r} in {path.name!r} is {var.ndim}-D, not a height map")
+        return var
+    found = [v for v in ds.data_vars if ds[v].ndim == 2]
+    if not found:
+        found = [v for v in ds.data_vars if ds[v].ndim == 1]
+        if len(found) != 1:
+            raise InputFormatError(
+                f"{path.name!r} has no 2-D variable: it must hold a height map"
+            )
+    if len(found) > 1:
+        raise InputFormatError(
+            f"{path.name!r} has several 2-D variables ({', '.join(found)}): choose one with --dataset"
+        )
+    return ds[found[0]]
+
+
+def _orient(var):
+    """(variable with dims (y, x) or (x,), y dim or None, x dim)."""
+    if var.ndim == 1:
+        return var, None, var.dims[0]
+    d0, d1 = var.dims
+    if d0 in _X_NAMES and d1 in _Y_NAMES:
+        var = var.transpose(d1, d0)
+        d0, d1 = d1, d0
+    return var, d0, d1
+
+
+def _coord_step(ds, dim, path):
+    if dim is None or dim not in ds.coords:
+        return None, None
+    c = ds.coords[dim]
+    unit = c.attrs.get("units", c.attrs.get("length_unit"))
+    if unit is None:
+        raise MetadataError(
+            f"coordinate {dim!r} in {path.name!r} has no units attribute: add one or pass --pixel-size"
+        )
+    values = np.asarray(c.values, dtype=float)
+    if values.size < 2:
+        return None, str(unit)
+    steps = np.diff(values)
+    if not np.allclose(steps, steps.mean(), rtol=1e-6, atol=0):
+        raise InputFormatError(f"coordinate {dim!r} in {path.name!r} is not uniformly spaced")
+    return float(abs(steps.mean()) * unit_to_mm(str(unit), f"units of {dim!r}")), str(unit)
+
+
+def _metadata(ds, var, ydim, xdim, path, options):
+    from . import resolve_height_unit, resolve_spacing
+
+    file_dx, x_unit = _coord_step(ds, xdim, path)
+    file_dy, _ = _coord_step(ds, ydim, path)
+    length_unit = x_unit
+    if file_dx is None and ("dx" in var.attrs or "dy" in var.attrs):
+        length_unit = var.attrs.get("length_unit")
+        if length_unit is None:
+            raise MetadataError(
+                f"variable {var.name!r} in {path.name!r} has dx/dy but no length_unit attribute"
+            )
+        factor = unit_to_mm(str(length_unit), "length_unit")
+        file_dx = float(var.attrs["dx"]) * factor if "dx" in var.attrs else None
+        file_dy = float(var.attrs["dy"]) * factor if "dy" in var.attrs else None
+    if file_dx is None and file_dy is not None:
+        file_dx = file_dy
+    single = ydim is None or var.sizes[ydim] == 1
+    dx, dy = resolve_spacing(file_dx, file_dy, options, path.name, single)
+    height_unit = var.attrs.get("units", var.attrs.get("height_unit"))
+    unit, factor = resolve_height_unit(None if height_unit is None else str(height_unit),
+                                       options, path.name)
+    meta = {"format": "netcdf", "dataset": str(var.name), "height_unit": unit,
+            "length_unit": str(length_unit or "mm")}
+    if var.attrs.get("long_name"):
+        meta["long_name"] = str(var.attrs["long_name"])
+    return dx, dy, factor, meta
+
+
+def _prepared(path, options):
+    ds = _open(path)
+    try:
+        var = _variable(ds, options.dataset, path)
+        if not np.issubdtype(var.dtype, np.number):
+            raise InputFormatError(f"variable {var.name!r} in {path.name!r} is not numeric")
+        var, ydim, xdim = _orient(var)
+        dx, dy, factor, meta = _metadata(ds, var, ydim, xdim, path, options)
+    except Exception:
+        ds.close()
+        raise
+    return ds, var, ydim, xdim, dx, dy, factor, meta
+
+
+def probe(path, options):
+    """(ny, nx, dx, dy, metadata) without reading the heights."""
+    ds, var, ydim, xdim, dx, dy, _, meta = _prepared(path, options)
+    with ds:
+        ny = 1 if ydim is None else var.sizes[ydim]
+        return ny, var.sizes[xdim], dx, dy, meta
+
+
+def read(path, options, rows=None) -> HeightMap:
+    ds, var, ydim, xdim, dx, dy, factor, meta = _prepared(path, options)
+    with ds:
+        if ydim is None:
+            z = np.asarray(var.values, dtype=float)[None, :] * factor
+            return HeightMap(z, dx=dx, dy=np.nan, metadata=meta, source=path)
+        ny, nx = var.sizes[ydim], var.sizes[xdim]
+        if rows is None:
+            z = np.asarray(var.values, dtype=float) * factor
+            rows_arr = None
+        else:
+            rows_arr = np.unique(np.asarray(rows, dtype=int))
+            z = np.asarray(var.isel({ydim: rows_arr}).values, dtype=float).reshape(-1, nx)
+            z = z * factor
+        return HeightMap(z, dx=dx, dy=dy, rows=rows_arr, full_shape=(ny, nx),
+                         metadata=meta, source=path)
+
+
+def iter_row_blocks(path, options, block_rows):
+    ds, var, ydim, xdim, _, _, factor, _ = _prepared(path, options)
+    with ds:
+        if ydim is None:
+            z = np.asarray(var.values, dtype=float)[None, :] * factor
+            yield np.array([0]), z, np.isfinite(z)
+            return
+        ny = var.sizes[ydim]
+        for start in range(0, ny, block_rows):
+            stop = min(ny, start + block_rows)
+            z = np.asarray(var.isel({ydim: slice(start, stop)}).values, dtype=float) * factor
+            yield np.arange(start, stop), z, np.isfinite(z)

@@ -1,0 +1,302 @@
+"""ISO 5436-2 (X3P) height maps and profiles, read natively (zipfile, xml.etree, numpy).
+
+An X3P file is a ZIP archive holding ``main.xml`` (the description; found at the root or
+in a sub-folder) and, usually, ``bindata/data.bin`` (the heights) with an optional
+``bindata/valid.bin`` (validity bit mask). What is read, and how:
+
+- Element names are matched by their local name, whatever the namespace prefix.
+- ``Record1/FeatureType``: ``SUR`` (areal map, rows = y) or ``PRF`` (a single profile).
+- ``Record1/Axes/CX`` and ``CY``: ``AxisType`` must be ``I`` (incremental); ``Increment``
+  is the spacing and ``Offset`` the position of the first point, both in metres (the
+  standard's unit), converted to mm.
+- ``Record1/Axes/CZ``: ``DataType`` ``I`` (int16), ``L`` (int32), ``F`` (float32) or
+  ``D`` (float64). Integers are scaled, z = Offset + raw * Increment [m]; floats are
+  heights in metres (plus ``Offset`` if given). Heights are converted to mm.
+- ``Record3/MatrixDimension``: SizeX, SizeY (SizeZ must be 1).
+- ``Record3/DataLink/PointDataLink``: the binary file, little-endian, x fastest, then y.
+  ``MD5ChecksumPointData`` is checked; a mismatch is a :class:`X3PChecksumWarning`.
+- ``Record3/ValidPointsLink`` (optional): one bit per point in the same order, least
+  significant bit first, 1 = valid; its ``MD5ChecksumValidPoints`` is checked too.
+- ``Record3/DataList/Datum`` (instead of a DataLink): one height per element, in data
+  order; an empty ``<Datum/>`` is an invalid point.
+- Float heights that are NaN are invalid as well.
+- ``main.checksum`` (optional, the MD5 of main.xml) is checked.
+
+Units are always stated by the file (metres), so ``--pixel-size`` and ``--height-unit``
+are only checked against it (a conflict is an error).
+
+References
+----------
+ISO 5436-2:2012, Geometrical product specifications (GPS) -- Surface texture: Profile
+method; Measurement standards -- Part 2: Software measurement standards.
+OpenGPS X3P format description, https://www.opengps.eu
+"""
+
+from __future__ import annotations
+
+import hashlib
+import posixpath
+import warnings
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ..errors import InputFormatError, MetadataError
+from ..heightmap import HeightMap
+
+__all__ = ["read", "X3PChecksumWarning", "DATA_TYPES"]
+
+
+class X3PChecksumWarning(UserWarning):
+    """An MD5 checksum stored in an X3P file does not match its content."""
+
+
+DATA_TYPES = {"I": np.dtype("<i2"), "L": np.dtype("<i4"), "F": np.dtype("<f4"),
+              "D": np.dtype("<f8")}
+
+M_TO_MM = 1e3
+
+
+def _local(tag: str) -> str:
+    return tag.rsplit("}", 1)[-1].split(":")[-1]
+
+
+def _child(elem, name):
+    if elem is None:
+        return None
+    for c in elem:
+        if _local(c.tag) == name:
+            return c
+    return None
+
+
+def _path(elem, *names):
+    for n in names:
+        elem = _child(elem, n)
+        if elem is None:
+            return None
+    return elem
+
+
+def _text(elem, *names):
+    e = _path(elem, *names)
+    if e is None or e.text is None:
+        return None
+    t = e.text.strip()
+    return t or None
+
+
+def _float(elem, names, name, default=None):
+    t = _text(elem, *names)
+    if t is None:
+        return default
+    try:
+        return float(t)
+    except ValueError:
+        raise InputFormatError(f"{'/'.join(names)} = {t!r} in {name!r} is not a number") from None
+
+
+def _find_main(zf, name):
+    candidates = [n for n in zf.namelist() if posixpath.basename(n).lower() == "main.xml"]
+    if not candidates:
+        raise InputFormatError(f"{name!r} is a ZIP archive without main.xml: not an X3P file")
+    return min(candidates, key=lambda n: (n.count("/"), n))
+
+
+def _member(zf, link, main_name, name):
+    """The archive member a DataLink names: as given, next to main.xml, or by basename."""
+    link = link.replace("\\", "/").lstrip("/")
+    names = zf.namelist()
+    folder = posixpath.dirname(main_name)
+    for cand in (link, posixpath.join(folder, link) if folder else link):
+        if cand in names:
+            return cand
+    base = posixpath.basename(link)
+    hits = [n for n in names if posixpath.basename(n) == base]
+    if len(hits) == 1:
+        return hits[0]
+    raise InputFormatError(f"{name!r}: main.xml links to {link!r}, which is not in the archive")
+
+
+def _check_md5(data: bytes, expected: str | None, what: str, name: str):
+    if not expected:
+        return None
+    actual = hashlib.md5(data).hexdigest()
+    ok = actual.lower() == expected.strip().lower()
+    if not ok:
+        warnings.warn(
+            f"{name!r}: MD5 checksum of {what} is {actual}, the file states {expected.strip()}: "
+            f"the file may be damaged or edited",
+            X3PChecksumWarning, stacklevel=4,
+        )
+    return ok
+
+
+def _axis(record1, axis, name, required):
+    elem = _path(record1, "Axes", axis)
+    if elem is None:
+        if required:
+            raise InputFormatError(f"{name!r}: main.xml has no Record1/Axes/{axis}")
+        return None, 0.0
+    kind = (_text(elem, "AxisType") or "I").upper()
+    if kind != "I":
+        raise InputFormatError(
+            f"{name!r}: axis {axis} is of type {kind!r}; only incremental axes (I) are "
+            f"supported (a uniform grid)"
+        )
+    inc = _float(elem, ("Increment",), name)
+    off = _float(elem, ("Offset",), name, 0.0)
+    if inc is None:
+        if required:
+            raise MetadataError(f"{name!r}: axis {axis} has no Increment: the pixel size is unknown")
+        return None, off
+    if not (np.isfinite(inc) and inc > 0):
+        raise MetadataError(f"{name!r}: axis {axis} Increment = {inc!r} m is not positive")
+    return inc, off
+
+
+def read(path, options, rows=None) -> HeightMap:
+    from . import resolve_height_unit, resolve_spacing
+
+    name = path.name
+    try:
+        zf = zipfile.ZipFile(path)
+    except zipfile.BadZipFile as exc:
+        raise InputFormatError(f"{name!r} is not a valid ZIP archive (X3P): {exc}") from None
+    with zf:
+        main_name = _find_main(zf, name)
+        main_bytes = zf.read(main_name)
+        try:
+            root = ET.fromstring(main_bytes)
+        except ET.ParseError as exc:
+            raise InputFormatError(f"{name!r}: main.xml is not valid XML: {exc}") from None
+        if _local(root.tag) != "ISO5436_2":
+            raise InputFormatError(f"{name!r}: main.xml root is {_local(root.tag)!r}, not ISO5436_2")
+        checksum_name = posixpath.join(posixpath.dirname(main_name), "main.checksum")
+        if checksum_name in zf.namelist():
+            stated = zf.read(checksum_name).decode("ascii", errors="replace").split()
+            _check_md5(main_bytes, stated[0] if stated else None, "main.xml", name)
+
+        record1 = _child(root, "Record1")
+        record3 = _child(root, "Record3")
+        if record1 is None or record3 is None:
+            raise InputFormatError(f"{name!r}: main.xml lacks Record1 or Record3")
+        feature = (_text(record1, "FeatureType") or "").upper()
+        if feature not in ("SUR", "PRF"):
+            raise InputFormatError(
+                f"{name!r}: FeatureType {feature or '(none)'!r} is not supported: "
+                f"SUR (areal) and PRF (profile) are"
+            )
+        cx_inc, cx_off = _axis(record1, "CX", name, required=True)
+        cy_inc, cy_off = _axis(record1, "CY", name, required=feature == "SUR")
+        cz = _path(record1, "Axes", "CZ")
+        if cz is None:
+            raise InputFormatError(f"{name!r}: main.xml has no Record1/Axes/CZ")
+        dtype_code = (_text(cz, "DataType") or "D").upper()
+        if dtype_code not in DATA_TYPES:
+            raise InputFormatError(
+                f"{name!r}: CZ DataType {dtype_code!r} is not one of I, L, F, D"
+            )
+        z_inc = _float(cz, ("Increment",), name, 1.0)
+        z_off = _float(cz, ("Offset",), name, 0.0)
+
+        dims = _child(record3, "MatrixDimension")
+        try:
+            sx = int(_text(dims, "SizeX"))
+            sy = int(_text(dims, "SizeY") or 1)
+            sz = int(_text(dims, "SizeZ") or 1)
+        except (TypeError, ValueError):
+            raise InputFormatError(f"{name!r}: Record3/MatrixDimension SizeX/SizeY are missing") from None
+        if sz != 1:
+            raise InputFormatError(f"{name!r}: SizeZ = {sz}; only one layer (SizeZ = 1) is supported")
+        if feature == "PRF" and sy != 1:
+            raise InputFormatError(f"{name!r}: a PRF (profile) has SizeY = {sy}, expected 1")
+        n = sx * sy
+        dtype = DATA_TYPES[dtype_code]
+
+        link = _child(record3, "DataLink")
+        valid = None
+        checksums = {}
+        if link is not None:
+            member = _member(zf, _text(link, "PointDataLink") or "bindata/data.bin", main_name, name)
+            raw_bytes = zf.read(member)
+            checksums["data"] = _check_md5(raw_bytes, _text(link, "MD5ChecksumPointData"),
+                                           member, name)
+            if len(raw_bytes) != n * dtype.itemsize:
+                raise InputFormatError(
+                    f"{name!r}: {member} holds {len(raw_bytes)} bytes, expected {n * dtype.itemsize} "
+                    f"({sx} x {sy} values of type {dtype_code})"
+                )
+            raw = np.frombuffer(raw_bytes, dtype=dtype).astype(float)
+            vlink = _text(record3, "ValidPointsLink")
+            if vlink is not None:
+                vmember = _member(zf, vlink, main_name, name)
+                vbytes = zf.read(vmember)
+                checksums["valid"] = _check_md5(vbytes, _text(record3, "MD5ChecksumValidPoints"),
+                                                vmember, name)
+                if len(vbytes) * 8 < n:
+                    raise InputFormatError(
+                        f"{name!r}: {vmember} holds {len(vbytes) * 8} bits for {n} points"
+                    )
+                bits = np.unpackbits(np.frombuffer(vbytes, dtype=np.uint8), bitorder="little")
+                valid = bits[:n].astype(bool)
+        else:
+            dlist = _child(record3, "DataList")
+            if dlist is None:
+                raise InputFormatError(f"{name!r}: Record3 has neither DataLink nor DataList")
+            data = [c for c in dlist if _local(c.tag) == "Datum"]
+            if len(data) != n:
+                raise InputFormatError(f"{name!r}: DataList has {len(data)} Datum, expected {n}")
+            raw = np.empty(n)
+            valid = np.ones(n, dtype=bool)
+            for i, d in enumerate(data):
+                t = (d.text or "").strip()
+                if ";" in t:
+                    t = t.split(";")[-1].strip()
+                if not t:
+                    raw[i] = np.nan
+                    valid[i] = False
+                    continue
+                try:
+                    raw[i] = float(t)
+                except ValueError:
+                    raise InputFormatError(f"{name!r}: Datum {i} = {t!r} is not a number") from None
+
+    if dtype_code in "IL":
+        z_m = z_off + raw * z_inc
+    else:
+        z_m = raw + z_off
+    finite = np.isfinite(z_m)
+    valid = finite if valid is None else (valid & finite)
+    z = np.where(valid, z_m * M_TO_MM, np.nan).reshape(sy, sx)
+    valid = valid.reshape(sy, sx)
+
+    single = sy == 1
+    file_dx = cx_inc * M_TO_MM
+    file_dy = None if (single or cy_inc is None) else cy_inc * M_TO_MM
+    dx, dy = resolve_spacing(file_dx, file_dy, options, name, single)
+    unit, _ = resolve_height_unit("m", options, name)
+    rec2 = _child(root, "Record2")
+    inst = _path(rec2, "Instrument")
+    meta = {
+        "format": "x3p",
+        "feature_type": feature,
+        "height_unit": unit,
+        "length_unit": "m",
+        "z_data_type": dtype_code,
+        "x_offset_mm": cx_off * M_TO_MM,
+        "y_offset_mm": cy_off * M_TO_MM,
+        "n_invalid": int((~valid).sum()),
+    }
+    for key, value in (("date", _text(rec2, "Date")),
+                       ("instrument", " ".join(filter(None, (_text(inst, "Manufacturer"),
+                                                             _text(inst, "Model"))))),
+                       ("comment", _text(rec2, "Comment"))):
+        if value:
+            meta[key] = value
+    for key, ok in checksums.items():
+        if ok is not None:
+            meta[f"md5_{key}"] = "ok" if ok else "mismatch"
+    return HeightMap(z, dx=dx, dy=dy, valid=None if valid.all() else valid, metadata=meta,
+                     source=path)
