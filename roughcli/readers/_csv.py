@@ -94,6 +94,12 @@ def read(path, options, rows=None) -> HeightMap:
                 f"{name!r} line {lineno}: {bad!r} is not a number"
             ) from None
     z = np.asarray(table, dtype=float)
+    if np.isinf(z).any():
+        i, j = (int(v[0]) for v in np.nonzero(np.isinf(z)))
+        raise InputFormatError(
+            f"{name!r} line {data_lines[i][0]}: {z[i, j]:g} is not a finite height "
+            f"(Inf heights): write nan for a missing point"
+        )
     meta = parse_header(header)
     file_dx = _length(meta, "dx", name)
     file_dy = _length(meta, "dy", name)

@@ -101,6 +101,21 @@ def _metadata(f, ds, path, options):
     return dx, dy, factor, meta
 
 
+def _refuse_inf(block, ds, path, rows=None):
+    """Inf is not a missing point (NaN is): refuse it, naming the first row that has one.
+
+    ``rows`` are the map's row indices of the rows of ``block`` (None: 0, 1, ...).
+    """
+    bad = np.isinf(block)
+    if bad.any():
+        i = int(np.nonzero(bad.any(axis=1))[0][0])
+        row = int(rows[i]) if rows is not None else i
+        raise InputFormatError(
+            f"dataset {ds.name!r} in {path.name!r} has Inf heights (first in row {row}): "
+            f"replace them by NaN for missing points"
+        )
+
+
 def _open(path):
     import h5py
 
@@ -120,6 +135,7 @@ def read(path, options, rows=None) -> HeightMap:
         transpose = nx == 1 and ny > 1  # a single column is a single profile
         if transpose:
             heights = np.asarray(ds[:, 0], dtype=float)[None, :] * factor
+            _refuse_inf(heights, ds, path)
             return HeightMap(heights, dx=dy if np.isfinite(dy) else dx, dy=np.nan,
                              metadata=meta, source=path)
         if rows is None:
@@ -128,6 +144,7 @@ def read(path, options, rows=None) -> HeightMap:
         else:
             rows_arr = np.unique(np.asarray(rows, dtype=int))
             heights = np.asarray(ds[rows_arr, :], dtype=float) * factor
+        _refuse_inf(heights, ds, path, rows_arr)
         return HeightMap(heights, dx=dx, dy=dy, rows=rows_arr, full_shape=(ny, nx),
                          metadata=meta, source=path)
 
@@ -139,11 +156,13 @@ def iter_row_blocks(path, options, block_rows):
         ny = ds.shape[0]
         if ds.shape[1] == 1:
             col = np.asarray(ds[:, 0], dtype=float)[None, :] * factor
+            _refuse_inf(col, ds, path)
             yield np.array([0]), col, np.isfinite(col)
             return
         for start in range(0, ny, block_rows):
             stop = min(ny, start + block_rows)
             block = np.asarray(ds[start:stop, :], dtype=float) * factor
+            _refuse_inf(block, ds, path, np.arange(start, stop))
             yield np.arange(start, stop), block, np.isfinite(block)
 
 
