@@ -111,3 +111,10 @@ def stderr_of(result) -> str:
         return result.stderr
     except ValueError:  # Click < 8.2 with mix_stderr=True
         return result.output
+
+
+def unwrap(text: str) -> str:
+    """Undo rich's line wrapping (a space turned into a newline) inside ``text``."""
+    import re
+
+    return re.sub(r" ?\n(?!$)", " ", text)

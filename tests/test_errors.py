@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import SMALL_DX_MM, small_heights_um, stderr_of, write_csv, write_h5
+from conftest import SMALL_DX_MM, small_heights_um, stderr_of, unwrap, write_csv, write_h5
 
 from roughcli import errors
 from roughcli.config import build_config, load_config_file
@@ -415,7 +415,7 @@ def assert_one_error_line(err: str, pattern: str):
     The content is checked on the text with rich's wrapping undone; a message that rich
     wrapped over several lines then xfails with the fix needed in ``_app.py``.
     """
-    unwrapped = re.sub(r" ?\n(?!$)", " ", err)
+    unwrapped = unwrap(err)
     assert re.fullmatch(r"roughcontact: error: " + pattern + r"\n", unwrapped), err
     if err.count("\n") != 1:
         pytest.xfail(WRAP_XFAIL)
