@@ -58,6 +58,7 @@ __all__ = [
     "DASK_MISSING_MESSAGE",
     "DEFAULT_SECTION_CHUNK",
     "expand_inputs",
+    "require_dask",
     "run_batch",
     "load_batch",
     "combine_records",
@@ -324,6 +325,11 @@ class _Pool:
 
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def require_dask() -> None:
+    """Raise :class:`MissingDependencyError` unless dask and distributed are importable."""
+    _import_distributed()
 
 
 def _import_distributed():
@@ -701,6 +707,8 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
         dask_target = None
     else:
         dask_target = executor
+    if dask_target is not None and isinstance(dask_target, str):
+        require_dask()  # before any work: the message, not an ImportError half-way
     command_line = command_line if command_line is not None else "roughcontact batch"
     previous = None
     if resume_from is not None:

@@ -1,0 +1,228 @@
+"""``roughcontact batch``: the chosen sections of many height maps to one NetCDF file."""
+
+from __future__ import annotations
+
+import shlex
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import (
+    EXIT_FAILED_SECTIONS,
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+    Terminated,
+    app,
+    fail,
+    guarded,
+    stderr_console,
+)
+from .solve import BoundaryChoice, LevelChoice, SolverChoice, _g0
+
+__all__ = ["batch", "batch_table"]
+
+_TABLE_ROWS = 30  # files listed in the table; the rest are counted
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _build_config(config, flags, sections, every, all_sections):
+    """Defaults < config file < flags; section flags replace the config's choice entirely.
+
+    The same rules as ``solve`` (a copy of its nested ``_build``).
+    """
+    from ..config import build_config
+    from ..sections import parse_positions
+
+    section_flags = sum([sections is not None, every is not None, all_sections])
+    extra = {}
+    if section_flags:
+        extra = dict(sections__positions=list(parse_positions(sections)) if sections else None,
+                     sections__every=every, sections__all=all_sections or None)
+    cfg = build_config(config, **flags, **extra)
+    if section_flags:
+        cfg = cfg.with_values(
+            sections__positions=parse_positions(sections) if sections else None,
+            sections__every=every, sections__all=all_sections)
+    return cfg
+
+
+@app.command()
+def batch(
+    inputs: Annotated[list[str], typer.Argument(help="Height maps: paths, globs ('data/*.h5', quoted or not) or @list.txt (one path per line, # comments).",
+                                                show_default=False)],
+    output: Annotated[Path, typer.Option("-o", "--output", help="NetCDF result file, dimensions (file, section).",
+                                         show_default=False)],
+    resume: Annotated[bool, typer.Option(help="Skip files already in the output (same name and SHA-256) and add the rest to it.")] = False,
+    dask: Annotated[str | None, typer.Option(help="Run on Dask: 'local' (a LocalCluster of --workers processes) or a scheduler address, e.g. tcp://host:8786.")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes (per file) for the local pool or --dask local [default: the machine's cores].")] = None,
+    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row), on every file.")] = None,
+    all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
+    every: Annotated[int | None, typer.Option(help="Solve every K-th row.")] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML config; flags override it.")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
+    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq of each file.")] = None,
+    load: Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
+    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm [default 1].")] = None,
+    boundary: Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")] = None,
+    modulus1: Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
+    poisson1: Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")] = None,
+    radius1: Annotated[float | None, typer.Option(help="Radius of the rough body in mm (inf: flat).")] = None,
+    modulus2: Annotated[float | None, typer.Option(help="Young's modulus of the counter-body, Pa.")] = None,
+    poisson2: Annotated[float | None, typer.Option(help="Poisson's ratio of the counter-body.")] = None,
+    radius2: Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (inf: flat).")] = None,
+    solver: Annotated[SolverChoice | None, typer.Option(help="fast or clarabel (the paper's QP).")] = None,
+    tol: Annotated[float | None, typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")] = None,
+    max_iter: Annotated[int | None, typer.Option(help="Solver iteration limit.")] = None,
+    pixel_size: Annotated[float | None, typer.Option(help="Grid spacing in mm, where the files do not say.")] = None,
+    height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the files do not say.")] = None,
+    level: Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
+    dataset: Annotated[str | None, typer.Option(help="HDF5 dataset holding the heights.")] = None,
+    fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section (dimension 'point').")] = None,
+    compress: Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")] = None,
+    strict: Annotated[bool, typer.Option(help="Exit 1 if any file could not be read or any section failed.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
+    debug: Annotated[bool, typer.Option(help="Show tracebacks.")] = False,
+):
+    """Solve the chosen sections of many height maps; write one NetCDF (file, section)."""
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    if g0 is not None and load is not None:
+        fail("give only one of --g0 (mm) and --load (N/mm)")
+    if sum([sections is not None, every is not None, all_sections]) > 1:
+        fail("give only one of --sections, --every and --all-sections")
+    if resume and overwrite:
+        fail("give only one of --resume (add to the output) and --overwrite (start it anew)")
+    if workers is not None and workers < 1:
+        fail(f"--workers = {workers} must be at least 1")
+    flags = dict(
+        body1__modulus=modulus1, body1__poisson=poisson1, body1__radius=radius1,
+        body2__modulus=modulus2, body2__poisson=poisson2, body2__radius=radius2,
+        loading__g0=_g0(g0), loading__load=load, loading__reference_length=reference_length,
+        loading__boundary=boundary.value if boundary else None,
+        solver__name=solver.value if solver else None, solver__tol=tol,
+        solver__max_iter=max_iter, solver__workers=workers,
+        input__pixel_size=pixel_size, input__height_unit=height_unit,
+        input__level=level.value if level else None, input__dataset=dataset,
+        output__fields=fields, output__compress=compress,
+    )
+    from ..batch import expand_inputs, require_dask, run_batch
+    from ..output import check_output_path, write_netcdf
+
+    cfg = guarded(debug, _build_config, config, flags, sections, every, all_sections)
+    paths = guarded(debug, expand_inputs, inputs)
+    guarded(debug, check_output_path, output, overwrite or resume)
+    if dask is not None:
+        guarded(debug, require_dask)
+    executor = "local" if dask is None else ("dask-local" if dask == "local" else dask)
+
+    console = stderr_console()
+    done = [0]
+    total = len(paths)
+    show_progress = not quiet and sys.stderr.isatty()
+    command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    kwargs = dict(executor=executor, workers=workers, resume_from=output if resume else None,
+                  command_line=command_line)
+    compress_out = bool(cfg["output.compress"])
+    try:
+        if show_progress:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+            with Progress("[progress.description]{task.description}", BarColumn(),
+                          MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                          transient=True) as progress:
+                task = progress.add_task("files", total=total)
+
+                def tick(i, n, rec):
+                    done[0] = i
+                    progress.update(task, completed=i)
+
+                ds = guarded(debug, run_batch, paths, cfg, on_file_done=tick, **kwargs)
+        else:
+            def count(i, n, rec):
+                done[0] = i
+
+            ds = guarded(debug, run_batch, paths, cfg, on_file_done=count, **kwargs)
+        written = guarded(debug, write_netcdf, ds, output, overwrite=True, compress=compress_out)
+    except (KeyboardInterrupt, Terminated) as exc:
+        code = EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_TERMINATED
+        word = "interrupted" if code == EXIT_INTERRUPTED else "terminated"
+        partial = getattr(exc, "partial_dataset", None)
+        if partial is not None:
+            try:
+                write_netcdf(partial, output, overwrite=True, compress=compress_out)
+            except Exception:
+                partial = None
+        if partial is None:
+            fail(f"{word} after {done[0]} of {total} files; no output written"
+                 + (f" ({output} is unchanged)" if resume and output.exists() else ""), code)
+        fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
+             f"run the same command with --resume to do the rest", code)
+
+    bad_files, bad_sections = _failures(ds, set(str(p) for p in paths))
+    if not quiet:
+        console.print(batch_table(ds))
+        console.print(f"wrote {written}", markup=False)
+    if bad_files:
+        listing = ", ".join(f"{n} ({e})" for n, e in bad_files[:5])
+        more = f" and {len(bad_files) - 5} more" if len(bad_files) > 5 else ""
+        console.print(f"roughcontact: warning: {len(bad_files)} of {total} files could not be "
+                      f"read or solved: {listing}{more}", markup=False)
+    if bad_sections:
+        console.print(f"roughcontact: warning: {bad_sections} sections failed (see status and "
+                      f"status_message in {output})", markup=False)
+    if strict and (bad_files or bad_sections):
+        raise typer.Exit(EXIT_FAILED_SECTIONS)
+
+
+def _failures(ds, names):
+    """Files of this run that failed, and the number of failed sections in them."""
+    from ..solvers import SUCCESS_STATUSES
+
+    bad_files, bad_sections = [], 0
+    for i, name in enumerate(ds["file"].values):
+        if str(name) not in names:
+            continue
+        if str(ds["file_status"].values[i]) != "ok":
+            bad_files.append((str(name), str(ds["file_error"].values[i])))
+            continue
+        st = ds["status"].values[i][: int(ds["n_sections"].values[i])]
+        bad_sections += int(sum(int(s) not in SUCCESS_STATUSES for s in st))
+    return bad_files, bad_sections
+
+
+def batch_table(ds, max_rows: int = _TABLE_ROWS):
+    """A rich table with one row per file: sections, failures, force and pressure ranges."""
+    import numpy as np
+    from rich.markup import escape
+    from rich.table import Table
+
+    from ..solvers import SUCCESS_STATUSES
+
+    n = ds.sizes["file"]
+    table = Table(title=f"{n} files, solver {ds.attrs.get('solver', '?')}, "
+                        f"{ds.attrs.get('control', '?')} control", title_justify="left")
+    for head in ("file", "sections", "failed", "force\n[N/mm]", "p max\n[MPa]", "status"):
+        table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
+    for i in range(min(n, max_rows)):
+        name = str(ds["file"].values[i])
+        if str(ds["file_status"].values[i]) != "ok":
+            table.add_row(escape(name), "0", "-", "-", "-", escape(str(ds["file_error"].values[i])))
+            continue
+        k = int(ds["n_sections"].values[i])
+        force = ds["force"].values[i][:k]
+        pmax = ds["max_pressure"].values[i][:k]
+        failed = int(sum(int(s) not in SUCCESS_STATUSES for s in ds["status"].values[i][:k]))
+        finite = np.isfinite(force)
+        frange = (f"{np.min(force[finite]):.4g} to {np.max(force[finite]):.4g}"
+                  if finite.any() else "nan")
+        pm = f"{np.nanmax(pmax):.4g}" if np.isfinite(pmax).any() else "nan"
+        table.add_row(escape(name), str(k), str(failed), frange, pm,
+                      "ok" if not failed else "some sections failed")
+    if n > max_rows:
+        table.add_row(f"... and {n - max_rows} more", "", "", "", "", "")
+    return table
