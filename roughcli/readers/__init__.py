@@ -172,10 +172,36 @@ def _text_kind(path: Path, gz: bool, default: str) -> str:
         raise InputFormatError(
             f"{path.name!r} is binary, not a text file of heights: check the file or its extension"
         )
-    for line in head.decode("utf-8", errors="replace").splitlines():
+    lines = head.decode("utf-8", errors="replace").splitlines()
+    for line in lines:
         if _COLUMNS.match(line):
-            return "linescan"
+            value = line.split("=", 1)[-1] if "=" in line else line.split(":", 1)[-1]
+            return "csv" if value.strip().lower() == "matrix" else "linescan"
+    if default == "csv":
+        _refuse_xz_pairs(lines, path.name)
     return default
+
+
+def _refuse_xz_pairs(lines, name):
+    """A header-less two-column matrix whose first column increases is an x, z scan."""
+    data = [ln for ln in lines[:-1] if ln.strip() and not ln.lstrip().startswith("#")][:50]
+    if len(data) < 3:
+        return
+    try:
+        rows = [[float(c) for c in re.split(r"[,;\t]|\s+", ln.strip()) if c] for ln in data]
+    except ValueError:
+        return
+    if any(len(r) != 2 for r in rows):
+        return
+    first = np.array([r[0] for r in rows])
+    steps = np.diff(first)
+    if np.all(steps > 0) or np.all(steps < 0):
+        raise InputFormatError(
+            f"{name!r} has two columns and the first one increases like x: if it is a line "
+            f"scan, add the header line '# columns = x [mm], z [um]' (with your units) or use "
+            f"the extension .prf; if it really is a height matrix two pixels wide, add "
+            f"'# columns = matrix'"
+        )
 
 
 def reader_for(path: Path):

@@ -37,7 +37,7 @@ import re
 
 import numpy as np
 
-from ..errors import InputFormatError, MetadataError
+from ..errors import InputFormatError
 from ..heightmap import HeightMap
 
 __all__ = ["read", "parse_columns", "UNIFORM_TOLERANCE"]

@@ -37,8 +37,8 @@ from __future__ import annotations
 import hashlib
 import posixpath
 import warnings
-import zipfile
 import xml.etree.ElementTree as ET
+import zipfile
 
 import numpy as np
 
