@@ -197,7 +197,10 @@ def _prepare_cached(path: Path, cfg: RunConfig):
     """prepare() once per (file, config) per worker process: chunks of a long file reuse it."""
     from .pipeline import prepare
 
-    st = path.stat()
+    try:
+        st = path.stat()
+    except OSError:  # let the reader raise its own message (missing file, folder...)
+        return prepare(path, cfg)
     key = (str(path), st.st_mtime_ns, st.st_size, _config_json(cfg))
     with _PREP_LOCK:
         if key in _PREP_CACHE:
