@@ -468,7 +468,8 @@ def overview_figure(ds, heightmap=None):
         axes[2].set_xlim(ys[0] - 0.5, ys[0] + 0.5)
 
     nfail = int((~status_ok).sum())
-    fig.suptitle(f"{Path(str(ds.attrs.get('input_file', ''))).name}: {ys.size} sections"
+    plural = "s" if ys.size != 1 else ""
+    fig.suptitle(f"{Path(str(ds.attrs.get('input_file', ''))).name}: {ys.size} section{plural}"
                  f"{f', {nfail} failed' if nfail else ''}; "
                  f"{ds.attrs.get('control', '')} control, solver {ds.attrs.get('solver', '')}",
                  fontsize="medium")
