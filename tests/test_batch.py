@@ -232,7 +232,7 @@ def test_resume_solves_only_the_new_files(pool_result, maps, cfg, tmp_path):
 
 def test_resume_resolves_a_changed_file_in_place(maps, cfg, tmp_path):
     copies = []
-    for i, p in enumerate(maps[:2]):
+    for p in maps[:2]:
         q = tmp_path / p.name
         q.write_bytes(p.read_bytes())
         copies.append(q)
@@ -326,3 +326,31 @@ def test_cli_glob_without_match(tmp_path):
     assert r.exit_code == 2
     assert "matches no file" in r.output
     assert not out.exists()
+
+
+def test_cli_interrupt_writes_the_finished_files_then_resume_finishes(maps, tmp_path,
+                                                                      monkeypatch):
+    import roughcli.batch as batch_module
+
+    real = batch_module.run_batch
+
+    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
+        def hook(i, n, rec):
+            on_file_done(i, n, rec)
+            if i == 1:
+                raise KeyboardInterrupt
+
+        return real(paths, cfg, on_file_done=hook, **kwargs)
+
+    out = tmp_path / "r.nc"
+    args = ["batch", *map(str, maps), "--every", "5", "--solver", SOLVER, "-q", "-o", str(out),
+            "--workers", "1"]
+    monkeypatch.setattr(batch_module, "run_batch", interrupted)
+    r = runner.invoke(app, args)
+    assert r.exit_code == 130
+    assert "interrupted after 1 of 3 files" in r.output and "--resume" in r.output
+    assert list(load_batch(out)["file"].values) == [str(maps[0])]
+    monkeypatch.setattr(batch_module, "run_batch", real)
+    r = runner.invoke(app, [*args, "--resume"])
+    assert r.exit_code == 0, r.output
+    assert list(load_batch(out)["file"].values) == [str(p) for p in maps]
