@@ -364,11 +364,10 @@ class _Dask:
         else:
             try:
                 self.client = distributed.Client(str(target), timeout="10s")
-            except (OSError, TimeoutError, ValueError) as exc:
+            except (OSError, TimeoutError, ValueError):
                 raise ParameterError(
-                    f"--dask {target!r}: cannot reach a Dask scheduler there ({exc}); start one "
-                    f"with `dask scheduler` and workers with `dask worker {target}`, or use "
-                    f"--dask local"
+                    f"--dask {target!r}: no Dask scheduler answered within 10 s; start one with "
+                    f"`dask scheduler` (and `dask worker {target}`), or use --dask local"
                 ) from None
 
     def submit(self, fn, *args):
