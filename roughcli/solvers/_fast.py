@@ -224,8 +224,7 @@ class FastBackend:
             active = (g0 + gap) < 0
             p = np.zeros(n)
         else:
-            active = np.zeros(n, dtype=bool)
-            active[int(np.argmin(gap))] = True
+            active = _local_guess(gap, fh, float(grid.column[0]))
             p = np.zeros(n)
         if not load and not active.any():
             active = (g0 + gap) < 0
@@ -291,6 +290,26 @@ class FastBackend:
             if out is not None:
                 return out
         return _pcg_solve(grid, gap, g0, fh, idx, p, inner_tol)
+
+
+def _local_guess(gap, fh, k00):
+    """First contact set under load control: a local (Winkler) model of compliance K_00.
+
+    Bisection for the approach d with sum(max(d - gap', 0)) / K_00 = F/h, gap' = gap -
+    min(gap). The local model is stiffer than the half-space, so the set is too small
+    rather than too large; PDAS adds the rest.
+    """
+    gp = gap - gap.min()
+    lo, hi = 0.0, fh * k00 + float(gp.max()) + np.finfo(float).tiny
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if np.maximum(mid - gp, 0.0).sum() > fh * k00:
+            hi = mid
+        else:
+            lo = mid
+    active = gp < hi
+    active[int(np.argmin(gp))] = True
+    return active
 
 
 def _scale(g0, gap) -> float:
