@@ -39,7 +39,10 @@ def checks_table(checks):
     title = f"roughcontact verify: solver {', '.join(solvers)}"
     if notes:
         title += f" ({'; '.join(notes)})"
-    table = Table(title=escape(title), title_justify="left")
+    caption = ("reference: the analytic value, or SPEC's reproduced Table 2 column; paper: the "
+               "paper's printed value, for information only")
+    table = Table(title=escape(title), title_justify="left", caption=caption,
+                  caption_justify="left")
     for head, justify in (("case", "left"), ("quantity", "left"), ("paper", "right"),
                           ("reference", "right"), ("computed", "right"),
                           ("rel. error", "right"), ("tolerance", "right"),
