@@ -313,6 +313,10 @@ def section_figure(ds, y: float, absolute: bool = False, normalisation: str | No
                 f0 = -lo / (hi - lo)
                 top = 1.05 * pmax
                 ax2.set_ylim(-f0 / (1.0 - f0) * top, top)
+                from matplotlib.ticker import MaxNLocator
+
+                ticks = MaxNLocator(nbins=6).tick_values(0.0, top)
+                ax2.set_yticks([t for t in ticks if 0.0 <= t <= top])  # no negative pressure
         pairs = list(zip(handles[0] + handles2[0], handles[1] + handles2[1]))
         pairs.sort(key=lambda hl: hl[1].startswith("contact"))  # contact patches last
         fig.legend([h for h, _ in pairs], [lb for _, lb in pairs], loc="outside lower center",
@@ -507,11 +511,13 @@ def overview_figure(ds, heightmap=None):
                                   cmap="cividis", vmin=-lim, vmax=lim, aspect="equal",
                                   interpolation="nearest")
             fig.colorbar(image, ax=ax_map, label=LABELS["height_um"], shrink=0.85)
-            ax_map.set_title("height map and solved sections", fontsize="medium")
+            margin = 0.015 * (extent[3] - extent[2])  # sections on the first/last row show
+            ax_map.set_ylim(extent[2] - margin, extent[3] + margin)
+            ax_map.set_title("height map and solved sections", fontsize="medium", loc="left")
     else:
         ax_map.text(0.5, 0.5, why, transform=ax_map.transAxes, ha="center", va="center",
                     fontsize="medium", color="0.3", wrap=True)
-        ax_map.set_title("height map", fontsize="medium")
+        ax_map.set_title("height map", fontsize="medium", loc="left")
         if x_sec is not None:
             ax_map.set_xlim(x_sec.min(), x_sec.max())
         if ys.size > 1:
@@ -533,7 +539,9 @@ def overview_figure(ds, heightmap=None):
                 ax_map.plot(x_sec[on], np.full(int(on.sum()), y[i]), "|", color="tab:red",
                             markersize=7, markeredgewidth=1.2,
                             label="in contact (p > 0)" if n == 0 else None)
-        ax_map.legend(loc="upper right", fontsize="small", framealpha=0.85)
+        # above the map, right of a left-aligned title: never over the data
+        ax_map.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=2, fontsize="small",
+                      frameon=False, borderaxespad=0.2)
     return fig
 
 
