@@ -23,7 +23,7 @@ of the reduced solve, which is driven below ``tol`` times the interference scale
 quantity :func:`._common.check_solution` tests). There is no penalty, smoothing or
 interior-point parameter, so no residual pressure is left on out-of-contact nodes. PDAS
 converges locally superlinearly (it is a Newton method) and, for rough profiles, in
-5 to 15 set updates from a reasonable start. A repeated set (a cycle, possible because
+3 to 9 set updates from the coarse-to-fine start below (measured). A repeated set (a cycle, possible because
 K is not an M-matrix) is broken by applying only the larger half of the violations.
 
 *Reduced solves.* Small sets (|A| <= 500) are solved directly: K_AA is gathered from the
@@ -35,8 +35,11 @@ inverse of the half-space symbol 4/(E'|k|) -- applied by FFT on the full grid an
 restricted to A. This is operator preconditioning (Steinbach & Wendland 1998): the
 single-layer (logarithmic) operator and the hypersingular operator have inverse orders,
 so the preconditioned system has a condition number that grows only logarithmically
-with the mesh, instead of linearly; measured on rough sets it cuts the iteration count
-by 5 to 10 (the FFT-based preconditioner of Vollebregt 2014 follows the same idea). The
+with the mesh, instead of linearly. Measured against plain CG it cuts the iteration
+count 6-fold on sets of a few large patches (4096 nodes: 114 -> 19) but only 2-fold on
+sets made of thousands of patches of a few nodes (there the self-compliance of a tiny
+patch, ~ h ln(l/h), and the hypersingular diagonal disagree by the log factor; the
+FFT-based preconditioner of Vollebregt 2014 follows the same idea, with deflation). The
 load equation is kept exactly by projected PCG (Gould, Hribar & Nocedal 2001) with the
 preconditioner-weighted projection onto sum(p_A) = F/h; g0 is the multiplier, i.e. the
 M-weighted mean of the residual. Early PDAS steps use a loose inner tolerance (only
@@ -56,9 +59,10 @@ and is claimed converged only if the final set is stable and the fresh gap meets
 Otherwise ``converged=False`` with the iteration count and the residual.
 
 Complexity: O(n log n) per CG step and per set update, memory O(n) (plus O(|A|^2) for
-the direct path on small sets). The number of CG steps per solve grows slowly with n
-(log-like, from the preconditioner); the number of set updates is small and nearly
-independent of n thanks to the coarse-to-fine start.
+the direct path on small sets). The number of set updates is small and nearly
+independent of n thanks to the coarse-to-fine start; CG steps per reduced solve are ~20
+for compact contact and 100 to 250 for contact spread over the whole section in
+thousands of patches (benchmarks/bench_solvers.py prints both cases).
 
 Boundaries: ``free`` (the main case) under displacement and load control. ``periodic``
 under load control only: the periodic symbol has no mean mode (a uniform pressure does
@@ -200,8 +204,8 @@ class FastBackend:
         else:
             p0, g00 = None, g0
         fh_c = None if fh is None else fh / 2.0  # same force, spacing 2h
-        p_c, g0_c, _, _, _ = self._pdas(grid, gap_c, g00 if fh is None else g00, fh_c, p0,
-                                        _COARSE_TOL, _COARSE_MAX_ITER, final=False)
+        p_c, g0_c, _, _, _ = self._pdas(grid, gap_c, g00, fh_c, p0, _COARSE_TOL,
+                                        _COARSE_MAX_ITER, final=False)
         # Linear interpolation: fine node 2i = coarse i, 2i+1 = mean of i and i+1.
         p_f = np.empty(n_fine)
         p_f[0::2] = p_c[: (n_fine + 1) // 2]
@@ -285,7 +289,8 @@ class FastBackend:
 
     def _reduced_solve(self, grid: _Grid, gap, g0, fh, active, p, inner_tol):
         idx = np.flatnonzero(active)
-        if idx.size <= _DENSE_MAX:
+        # (periodic, full contact: K_AA is singular; projected PCG handles it)
+        if idx.size <= _DENSE_MAX and not (grid.periodic and idx.size == grid.n):
             out = _dense_solve(grid, gap, g0, fh, idx)
             if out is not None:
                 return out
