@@ -13,7 +13,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
 	touch $(STAMP)
 
 # The paper's five sections of the (synthetic) plateau-honed liner, summary on stderr.
@@ -21,6 +21,9 @@ demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(BIN)/roughcontact solve sample_data/liner.h5 --config configs/paper-liner.toml \
 		--fields --overwrite -o $(OUT)/liner.contact.nc
+	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc --section 0.4 -o $(OUT)/section.png --dpi 120 --overwrite
+	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc -o $(OUT)/overview.png --dpi 120 --overwrite
+	@echo "plots: $(OUT)/section.png $(OUT)/overview.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -36,7 +36,7 @@ SCHEMA = {
         "boundary": (str, "", "free"),
     },
     "solver": {
-        "name": (str, "", "clarabel"),
+        "name": (str, "", "fast"),
         "tol": (float, "1", 1e-9),
         "max_iter": (int, "", None),
         "workers": (int, "", None),

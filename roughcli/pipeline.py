@@ -95,6 +95,10 @@ def prepare(path, cfg: RunConfig) -> PreparedRun:
     else:
         reference = fit_reference([(hm.row_index, hm.heights, hm.valid_mask)], level,
                                   hm.dx, hm.dy)
+    if hm.rows is None and hm.heights.shape[0] > 1:  # keep only the chosen rows
+        hm = HeightMap(hm.heights[rows], dx=hm.dx, dy=hm.dy,
+                       valid=None if hm.valid is None else hm.valid[rows], rows=rows,
+                       full_shape=hm.full_shape, metadata=hm.metadata, source=hm.source)
     for k in rows:
         bad = int((~np.isfinite(hm.row(k))).sum())
         if bad:
@@ -164,11 +168,14 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
                           keep_arrays=bool(prep.config["output.fields"]))
 
 
+def _worker_init(prep: PreparedRun) -> None:
+    _WORKER.clear()
+    _WORKER["prep"] = prep
+    _WORKER["solver"] = _build_solver(prep)  # K (and its spectrum) once per worker
+
+
 def _worker_solve(k: int) -> SectionResult:
-    prep = _WORKER["prep"]
-    if "solver" not in _WORKER:
-        _WORKER["solver"] = _build_solver(prep)
-    return _solve_one(prep, _WORKER["solver"], int(k))
+    return _solve_one(_WORKER["prep"], _WORKER["solver"], int(k))
 
 
 def default_workers() -> int:
@@ -193,17 +200,16 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
             if on_section_done:
                 on_section_done(i + 1, len(rows), results[-1])
         return results
-    # fork: the workers inherit the prepared run (and the height map) without pickling.
-    _WORKER.clear()
-    _WORKER["prep"] = prep
-    ctx = multiprocessing.get_context("fork")
+    # spawn, not fork: a forked child can inherit locks held by BLAS/solver threads and
+    # hang. The prepared run (the chosen rows only) is pickled once per worker.
+    ctx = multiprocessing.get_context("spawn")
     chunk = max(1, len(rows) // (workers * 8))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                             initargs=(prep,)) as pool:
         for i, res in enumerate(pool.map(_worker_solve, rows, chunksize=chunk)):
             results.append(res)
             if on_section_done:
                 on_section_done(i + 1, len(rows), res)
-    _WORKER.clear()
     return results
 
 

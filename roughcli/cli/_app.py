@@ -53,7 +53,7 @@ def stderr_console():
 
 def fail(message: str, code: int = EXIT_BAD_INPUT):
     """Print one error line and exit."""
-    stderr_console().print(f"roughcontact: error: {message}", markup=False)
+    stderr_console().print(f"roughcontact: error: {message}", markup=False, soft_wrap=True)
     raise typer.Exit(code)
 
 

@@ -104,7 +104,7 @@ class SectionSolver:
             result = self.backend.solve(gap, g0=g0, load=load)
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
             result = BackendResult(np.full_like(gap, np.nan), np.nan, False, 0,
-                                   f"{STATUS_MESSAGES[SOLVER_FAILED]}: {exc}")
+                                   f"{STATUS_MESSAGES[SOLVER_FAILED]}: {exc}", failed=True)
         elapsed = time.perf_counter() - start
         return check_solution(self.operator, gap, result, tol=self.tol, solver=self.name,
                               solve_time=elapsed, load=load)
@@ -142,6 +142,11 @@ def make_solver(
         raise ParameterError("`max_iter` must be None or positive integer.")
     if operator.boundary == "free" and not load_control:
         check_positive_definite(operator.length, operator.reference_length)
+    if operator.boundary == "periodic" and not load_control:
+        raise ParameterError(
+            "the periodic kernel has no mean mode, so g0 cannot be prescribed: use --load "
+            "(load control) with --boundary periodic"
+        )
     return SectionSolver(operator, cls(operator, tol=tol, max_iter=max_iter), tol=tol)
 
 

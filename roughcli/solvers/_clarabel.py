@@ -23,6 +23,8 @@ Diamond, S., Boyd, S. (2016). CVXPY. J. Mach. Learn. Res. 17(83).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.linalg
 
@@ -89,7 +91,9 @@ class ClarabelBackend:
             self._force.value = gap.size  # sum(q) = n  <=>  h sum(p) = F
             problem = self._load
         try:
-            problem.solve(solver=cp.CLARABEL, **self._settings())
+            with warnings.catch_warnings():  # "inaccurate" is reported through the status
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL, **self._settings())
         except cp.error.SolverError as exc:
             return BackendResult(np.full_like(gap, np.nan), np.nan, False, 0,
                                  f"Clarabel failed: {exc}")
@@ -139,7 +143,7 @@ class ClarabelBackend:
             if not negative.any() and not penetrating.any():
                 return BackendResult(p_new, float(g0), True, iterations)
             active = (active & ~negative) | penetrating
-        # Polishing did not settle: keep the interior-point answer, zero below round-off.
+        # Polishing did not settle: report it rather than pass off the raw answer.
         p = np.where(active, p, 0.0)
-        return BackendResult(p, float(g0), True, iterations,
-                             "contact set could not be polished")
+        return BackendResult(p, float(g0), False, iterations,
+                             "Clarabel answer could not be polished to an exact contact set")

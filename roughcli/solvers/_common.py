@@ -65,6 +65,7 @@ class BackendResult:
     converged: bool
     iterations: int
     message: str = ""
+    failed: bool = False  # the backend raised: SOLVER_FAILED rather than NOT_CONVERGED
 
 
 @dataclass(frozen=True)
@@ -161,7 +162,10 @@ def check_solution(
     if load is not None and abs(force - load) > tol * max(abs(load), 1e-300) * 10:
         problems.append(f"force {force:.6g} N/mm differs from load {load:.6g} N/mm")
 
-    if not backend.converged:
+    if backend.failed:
+        status = SOLVER_FAILED
+        message = backend.message or STATUS_MESSAGES[SOLVER_FAILED]
+    elif not backend.converged:
         status = NOT_CONVERGED
         message = backend.message or STATUS_MESSAGES[NOT_CONVERGED]
     elif problems:

@@ -1,0 +1,179 @@
+"""`roughcontact solve` end to end: the paper's Table 2, Hertz, KKT, the NetCDF layout."""
+
+import math
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+from typer.testing import CliRunner
+
+from helpers import CONFIGS, SAMPLE, STEEL_E_PRIME, TABLE2, solvers, write_csv
+from roughcli.cli import app
+from roughcli.results import VARIABLE_ATTRS
+
+runner = CliRunner()
+
+
+def solve(args, tmp_path, name="out.nc"):
+    out = tmp_path / name
+    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
+    assert result.exit_code == 0, result.output
+    return xr.open_dataset(out, engine="h5netcdf")
+
+
+@pytest.mark.parametrize("solver", solvers())
+@pytest.mark.parametrize("n", [64, 256, 1024])
+def test_table2_through_the_cli(n, solver, tmp_path):
+    ds = solve([SAMPLE / f"paper-wavy-{n}.csv", "--config", CONFIGS / "paper-wavy.toml",
+                "--solver", solver], tmp_path)
+    force, pmax, half = TABLE2[n]
+    assert ds.force.item() == pytest.approx(force, rel=1e-3)
+    assert ds.max_pressure.item() == pytest.approx(pmax, rel=5e-3)
+    # SPEC Sec. 7: the half-extent of the exact contact set
+    assert ds.contact_half_width.item() == pytest.approx(half, abs=1e-4)
+    assert ds.status.item() == 0
+    assert ds.attrs["reference_length_mm"] == 1.0
+    assert ds.attrs["solver"] == solver
+
+
+@pytest.mark.parametrize("solver", solvers())
+def test_hertz_line_contact_through_the_cli(solver, tmp_path):
+    # A smooth flat profile under a cylinder: load control, N = 2048.
+    n, radius, load = 2048, 10.0, 200.0
+    b = math.sqrt(8 * load * radius / (math.pi * STEEL_E_PRIME))
+    p0 = 2 * load / (math.pi * b)
+    profile = write_csv(tmp_path / "flat.csv", np.zeros(n),
+                        header=[f"dx = {4 * b / n!r} mm", "height_unit = mm"])
+    ds = solve([profile, "--radius1", radius, "--radius2", "inf", "--load", load,
+                "--level", "none", "--solver", solver, "--fields"], tmp_path)
+    assert ds.max_pressure.item() == pytest.approx(p0, rel=5e-3)
+    assert ds.contact_half_width.item() == pytest.approx(b, rel=1e-2)
+    assert ds.force.item() == pytest.approx(load, rel=1e-9)
+    # the whole distribution, not just the peak
+    x = ds.x.values
+    exact = p0 * np.sqrt(np.clip(1 - (x / b) ** 2, 0, None))
+    assert np.max(np.abs(ds.pressure.values[0] - exact)) < 0.03 * p0
+
+
+@pytest.mark.parametrize("solver", solvers())
+def test_kkt_conditions_on_the_liner_sections(solver, tmp_path):
+    ds = solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+                "--sections", "0.2,0.6", "--solver", solver, "--fields"], tmp_path)
+    p, e = ds.pressure.values, ds.final_gap.values
+    depth = np.max(-ds.initial_gap.values, axis=1)
+    tol = ds.attrs["solver_tol"]
+    assert np.all(p >= 0)
+    assert np.all(np.max(-e, axis=1) <= tol * depth)  # no penetration
+    on = p > 0
+    assert np.all(np.abs(e[on]) <= tol * np.repeat(depth, on.sum(axis=1)))
+    assert np.all(p[e > tol * depth[:, None]] == 0)  # p = 0 exactly where the gap is open
+    np.testing.assert_allclose(ds.max_penetration.values, np.max(np.maximum(-e, 0), axis=1))
+    # force = h * sum(p)
+    h = ds.x.values[1] - ds.x.values[0]
+    np.testing.assert_allclose(ds.force.values, h * p.sum(axis=1), rtol=1e-12)
+    # u = e - g
+    np.testing.assert_allclose(ds.displacement.values, e - ds.initial_gap.values, atol=1e-15)
+
+
+def test_liner_sample_matches_the_papers_magnitudes(tmp_path):
+    # SPEC Sec. 8: forces 31-48 N/mm and peaks 6.4e-4 - 9e-4 mm on the measured liner;
+    # the synthetic stand-in must give the same order.
+    ds = solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml"], tmp_path)
+    assert ds.sizes["section"] == 5
+    np.testing.assert_allclose(ds.y.values, [0.0, 0.2, 0.4006, 0.6003, 0.8], atol=6e-4)
+    assert np.all((ds.force.values > 15) & (ds.force.values < 80))
+    assert np.all((ds.max_pressure.values > 1000) & (ds.max_pressure.values < 15000))
+    assert np.all((ds.highest_asperity.values > 3e-4) & (ds.highest_asperity.values < 1.2e-3))
+
+
+def test_netcdf_layout_and_attributes(tmp_path):
+    ds = solve([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
+                "--fields"], tmp_path)
+    for name in list(ds.data_vars) + list(ds.coords):
+        assert ds[name].attrs["units"] == VARIABLE_ATTRS[name][0], name
+        assert ds[name].attrs["long_name"] == VARIABLE_ATTRS[name][1], name
+    assert ds.force.attrs["units"] == "N/mm"
+    assert ds.pressure.dims == ("section", "x")
+    a = ds.attrs
+    assert a["source"].startswith("roughcontact ")
+    assert a["history"].split(": ", 1)[1].startswith("roughcontact ")
+    import hashlib
+
+    assert a["input_sha256"] == hashlib.sha256((SAMPLE / "paper-wavy-64.csv").read_bytes()).hexdigest()
+    assert a["contact_modulus_MPa"] == pytest.approx(STEEL_E_PRIME)
+    assert a["reduced_radius_mm"] == str(1 / (1 / 20 + 1 / 50))
+    assert a["g0_mm"] == -0.01 and a["control"] == "displacement"
+    assert a["reference_length_mm"] == 1.0
+    for key in ("modulus1_Pa", "poisson1", "radius1_mm", "modulus2_Pa", "poisson2",
+                "radius2_mm", "solver", "solver_tol", "levelling", "boundary"):
+        assert key in a
+
+
+def test_default_output_path_is_input_stem_in_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, ["solve", str(SAMPLE / "paper-wavy-64.csv"), "--config",
+                            str(CONFIGS / "paper-wavy.toml"), "-q"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "paper-wavy-64.contact.nc").is_file()
+
+
+def test_section_rule_takes_the_nearest_row(tmp_path):
+    # 0.4 mm on the 702-point 0.8 mm grid is halfway between rows 350 and 351: take 351.
+    ds = solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+                "--sections", "0.4", "--solver", "clarabel"], tmp_path)
+    assert ds.row.item() == 351
+    assert ds.y.item() == pytest.approx(351 * 0.8 / 701)
+
+
+def test_every_and_all_sections(tmp_path):
+    from helpers import rough_map, write_h5
+
+    path = write_h5(tmp_path / "m.h5", rough_map(ny=9, nx=64), dx=0.01, dy=0.02)
+    ds = solve([path, "--every", 4, "--g0", 0.0], tmp_path, "every.nc")
+    assert list(ds.row.values) == [0, 4, 8]
+    np.testing.assert_allclose(ds.y.values, [0.0, 0.08, 0.16])
+    ds = solve([path, "--all-sections", "--g0", 0.0], tmp_path, "all.nc")
+    assert ds.sizes["section"] == 9
+
+
+def test_workers_do_not_change_the_numbers(tmp_path):
+    from helpers import rough_map, write_h5
+
+    path = write_h5(tmp_path / "m.h5", rough_map(ny=12, nx=96), dx=0.005, dy=0.005)
+    a = solve([path, "--all-sections", "--workers", 1, "--g0", 0.0], tmp_path, "w1.nc")
+    b = solve([path, "--all-sections", "--workers", 2, "--g0", 0.0], tmp_path, "w2.nc")
+    for name in ("force", "max_pressure", "contact_fraction", "g0", "row"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+
+
+def test_g0_auto_is_a_fifth_of_sq(tmp_path):
+    ds = solve([SAMPLE / "liner.h5", "--sections", "0.4", "--solver", "clarabel"], tmp_path)
+    assert ds.attrs["sq_mm"] == pytest.approx(0.45e-3, rel=1e-3)
+    assert ds.g0.item() == pytest.approx(0.2 * ds.attrs["sq_mm"])
+    assert ds.attrs["g0_rule"].startswith("auto: 0.2 x Sq")
+
+
+def test_version_and_module_entry_point():
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and r.output.startswith("roughcontact ")
+    out = subprocess.run([sys.executable, "-m", "roughcli", "--version"], capture_output=True,
+                         text=True, check=True)
+    assert out.stdout == r.output
+
+
+def test_installed_script_smoke(tmp_path):
+    exe = shutil.which("roughcontact") or str(
+        __import__("pathlib").Path(sys.executable).parent / "roughcontact")
+    out = tmp_path / "wavy.nc"
+    proc = subprocess.run([exe, "solve", str(SAMPLE / "paper-wavy-64.csv"), "--config",
+                           str(CONFIGS / "paper-wavy.toml"), "-o", str(out), "--summary", "csv"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    header, row = proc.stdout.strip().splitlines()
+    values = dict(zip(header.split(","), row.split(",")))
+    assert float(values["force"]) == pytest.approx(856.7, rel=1e-3)
+    history = xr.open_dataset(out, engine="h5netcdf").attrs["history"]
+    assert "solve " in history and "paper-wavy-64.csv" in history and "--summary csv" in history
