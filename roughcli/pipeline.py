@@ -141,6 +141,8 @@ def _partial(path) -> bool:
 # --- solving -----------------------------------------------------------------------------
 
 _WORKER: dict = {}
+#: Below this many nodes in all, the fast solver runs in-process unless --workers says so.
+FAST_SERIAL_POINTS = 2_000_000
 
 
 def _build_solver(prep: PreparedRun):
@@ -165,7 +167,8 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
     solution = solver(gap, g0=prep.g0, load=prep.load)
     y = k * prep.heightmap.dy if prep.heightmap.ny > 1 else 0.0
     return section_result(k, y, x, levelled, gap, solution,
-                          keep_arrays=bool(prep.config["output.fields"]))
+                          keep_arrays=bool(prep.config["output.fields"]),
+                          boundary=prep.config["loading.boundary"])
 
 
 def _worker_init(prep: PreparedRun) -> None:
@@ -190,7 +193,12 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
     the same code on the same K.
     """
     rows = [int(k) for k in prep.rows]
-    workers = default_workers() if workers is None else int(workers)
+    if workers is None:
+        # Starting a worker process costs ~0.5 s (imports + K); the fast solver does a
+        # 702 x 702 map in about a second on one core, so small jobs stay in-process.
+        small = prep.config["solver.name"] == "fast" and len(rows) * prep.heightmap.nx < FAST_SERIAL_POINTS
+        workers = 1 if small else default_workers()
+    workers = int(workers)
     workers = max(1, min(workers, len(rows)))
     results: list[SectionResult] = []
     if workers == 1 or len(rows) < 4:
@@ -211,6 +219,21 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
             if on_section_done:
                 on_section_done(i + 1, len(rows), res)
     return results
+
+
+def edge_attrs(sections: list[SectionResult]) -> dict:
+    """Global attributes of the edge-loading check (SPEC-free heuristic, roughcli.edge)."""
+    from .edge import DEFAULT_WINDOW, default_threshold, edge_warning
+
+    shares = [(s.y, s.edge_load_share) for s in sections if math.isfinite(s.edge_load_share)]
+    flagged = [y for y, share in shares if edge_warning(share) is not None]
+    worst = max((share for _, share in shares), default=math.nan)
+    return {
+        "edge_load_window": DEFAULT_WINDOW,
+        "edge_load_threshold": default_threshold(),
+        "edge_load_sections": ", ".join(f"{y:.6g}" for y in flagged) or "none",
+        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
+    }
 
 
 def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
@@ -272,5 +295,5 @@ def run(path, cfg: RunConfig, *, on_section_done=None, command_line: str | None 
     sections = solve_sections(prep, workers=cfg["solver.workers"],
                               on_section_done=on_section_done)
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
-    ds = to_dataset(sections, x, run_attrs(prep, command_line))
+    ds = to_dataset(sections, x, run_attrs(prep, command_line) | edge_attrs(sections))
     return RunResult(prep, sections, ds)

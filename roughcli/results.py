@@ -35,6 +35,7 @@ VARIABLE_ATTRS = {
     "iterations": ("1", "solver iterations"),
     "solve_time": ("s", "wall-clock time of the solve"),
     "filled_points": ("1", "invalid points filled by interpolation"),
+    "edge_load_share": ("1", "share of the normal force on the outer 10 % of the section at each end"),
     "height": ("mm", "levelled height z - z_ref"),
     "initial_gap": ("mm", "initial gap g = g0 + x^2/(2R) - (z - z_ref)"),
     "final_gap": ("mm", "gap after deformation e = u + g"),
@@ -45,7 +46,7 @@ VARIABLE_ATTRS = {
 SCALAR_FIELDS = ("force", "max_pressure", "highest_asperity", "contact_length",
                  "contact_fraction", "contact_half_width", "g0", "max_penetration",
                  "max_contact_gap", "max_complementarity", "iterations", "solve_time",
-                 "filled_points")
+                 "filled_points", "edge_load_share")
 ARRAY_FIELDS = ("height", "initial_gap", "final_gap", "displacement", "pressure")
 
 
@@ -70,6 +71,7 @@ class SectionResult:
     iterations: int
     solve_time: float
     filled_points: int = 0
+    edge_load_share: float = math.nan
     arrays: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -89,8 +91,15 @@ class SectionResult:
 
 
 def section_result(row, y, x, levelled_height, gap_shape, solution: ContactSolution,
-                   filled_points: int = 0, keep_arrays: bool = False) -> SectionResult:
-    """Build the reported numbers of one section from its solution."""
+                   filled_points: int = 0, keep_arrays: bool = False,
+                   boundary: str = "free") -> SectionResult:
+    """Build the reported numbers of one section from its solution.
+
+    ``edge_load_share`` (see :mod:`roughcli.edge`) is measured on free sections only; a
+    periodic section has no ends.
+    """
+    from .edge import edge_load_share
+
     n = x.size
     h = float(x[1] - x[0]) if n > 1 else math.nan
     ok = solution.success
@@ -130,6 +139,8 @@ def section_result(row, y, x, levelled_height, gap_shape, solution: ContactSolut
         iterations=solution.iterations,
         solve_time=solution.solve_time,
         filled_points=filled_points,
+        edge_load_share=(edge_load_share(x, solution.pressure)
+                         if ok and boundary == "free" and n > 1 else nan),
         arrays=arrays,
     )
 
@@ -140,7 +151,7 @@ def failed_section(row, y, status, message, highest_asperity=math.nan, n=0,
     nan = math.nan
     arrays = {k: np.full(n, nan) for k in ARRAY_FIELDS} if keep_arrays else {}
     return SectionResult(row, y, nan, nan, highest_asperity, nan, nan, nan, nan, nan, nan,
-                         nan, status, message, 0, 0.0, filled_points, arrays)
+                         nan, status, message, 0, 0.0, filled_points, nan, arrays)
 
 
 def _attrs(name):

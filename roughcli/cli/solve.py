@@ -179,6 +179,12 @@ def solve(
              EXIT_TERMINATED)
 
     failed = result.failed
+    edge_sections = result.dataset.attrs.get("edge_load_sections", "none")
+    if edge_sections != "none":
+        ys = edge_sections.split(", ")
+        shown = ", ".join(ys[:5]) + " mm" + (f" and {len(ys) - 5} more" if len(ys) > 5 else "")
+        console.print(f"roughcontact: warning: {len(ys)} of {total} sections (y = {shown}): "
+                      f"{result.dataset.attrs['edge_load_warning']}", markup=False, soft_wrap=True)
     if not quiet or summary in (SummaryFormat.json, SummaryFormat.csv):
         print_summary(result.dataset, summary, console, written)
     if failed:
