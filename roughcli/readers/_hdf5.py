@@ -19,13 +19,27 @@ __all__ = ["read", "iter_row_blocks"]
 def _attr_str(value):
     if value is None:
         return None
+    if isinstance(value, np.void):
+        value = value.tobytes()
     if isinstance(value, bytes):
-        return value.decode()
+        return value.decode(errors="replace")
     if isinstance(value, np.ndarray):
         value = value.item() if value.size == 1 else value
         if isinstance(value, bytes):
-            return value.decode()
+            return value.decode(errors="replace")
     return str(value)
+
+
+def _attr_number(attrs, key, ds, path) -> float:
+    """A scalar numeric attribute, or a MetadataError naming it."""
+    value = np.asarray(attrs[key])
+    if value.size != 1 or value.dtype.kind not in "iuf":
+        shown = _attr_str(attrs[key]) if value.dtype.kind in "SUO" else value.tolist()
+        raise MetadataError(
+            f"attribute {key} of dataset {ds.name!r} in {path.name!r} must be one number, got "
+            f"{shown!r}: fix the file or pass --pixel-size (mm)"
+        )
+    return float(value.item())
 
 
 def _find_dataset(f, name, path):
@@ -37,7 +51,7 @@ def _find_dataset(f, name, path):
         ds = f[name]
         if not isinstance(ds, h5py.Dataset) or ds.ndim != 2:
             raise InputFormatError(f"{name!r} in {path.name!r} is not a 2-D dataset")
-        return ds
+        return _checked(ds, path)
     found = []
     f.visititems(lambda n, o: found.append(n) if isinstance(o, h5py.Dataset) and o.ndim == 2 else None)
     if not found:
@@ -46,15 +60,36 @@ def _find_dataset(f, name, path):
         raise InputFormatError(
             f"{path.name!r} has several 2-D datasets ({', '.join(found)}): choose one with --dataset"
         )
-    return f[found[0]]
+    return _checked(f[found[0]], path)
+
+
+def _checked(ds, path):
+    """A 2-D dataset that can hold a height map: real numbers, no empty axis."""
+    if not np.issubdtype(ds.dtype, np.number) or np.issubdtype(ds.dtype, np.complexfloating):
+        raise InputFormatError(
+            f"dataset {ds.name!r} in {path.name!r} is not numeric (dtype {ds.dtype}): it must "
+            f"hold real heights"
+        )
+    if 0 in ds.shape:
+        raise InputFormatError(
+            f"dataset {ds.name!r} in {path.name!r} is empty (shape {ds.shape[0]} x {ds.shape[1]})"
+        )
+    return ds
 
 
 def _spacing_from_coords(f, ds, axis_name, length):
+    import h5py
+
     if axis_name not in f:
         return None
     c = f[axis_name]
-    if c.ndim != 1 or c.shape[0] != length:
+    if not isinstance(c, h5py.Dataset) or c.ndim != 1 or c.shape[0] != length:
         return None
+    if not np.issubdtype(c.dtype, np.number) or np.issubdtype(c.dtype, np.complexfloating):
+        raise InputFormatError(
+            f"coordinate {axis_name!r} in {f.filename.rsplit('/', 1)[-1]!r} is not numeric "
+            f"(dtype {c.dtype})"
+        )
     values = np.asarray(c[()], dtype=float)
     unit = _attr_str(c.attrs.get("units", c.attrs.get("length_unit")))
     if unit is None:
@@ -84,9 +119,9 @@ def _metadata(f, ds, path, options):
             )
         factor = unit_to_mm(length_unit, "length_unit")
         if "dx" in attrs:
-            file_dx = float(np.asarray(attrs["dx"]).item()) * factor
+            file_dx = _attr_number(attrs, "dx", ds, path) * factor
         if "dy" in attrs:
-            file_dy = float(np.asarray(attrs["dy"]).item()) * factor
+            file_dy = _attr_number(attrs, "dy", ds, path) * factor
     else:
         file_dx = _spacing_from_coords(f, ds, "x", nx)
         file_dy = _spacing_from_coords(f, ds, "y", ny)
@@ -128,8 +163,6 @@ def _open(path):
 def read(path, options, rows=None) -> HeightMap:
     with _open(path) as f:
         ds = _find_dataset(f, options.dataset, path)
-        if not np.issubdtype(ds.dtype, np.number):
-            raise InputFormatError(f"dataset {ds.name!r} in {path.name!r} is not numeric")
         dx, dy, factor, meta = _metadata(f, ds, path, options)
         ny, nx = ds.shape
         transpose = nx == 1 and ny > 1  # a single column is a single profile
