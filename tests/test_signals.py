@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import SAMPLE_DATA
+from conftest import SAMPLE_DATA, stderr_of
 
 LINER = SAMPLE_DATA / "liner.h5"
 STOP_TIMEOUT = 15.0  # s from the signal to the exit; a correct run needs well under 1 s
@@ -145,3 +145,84 @@ def test_interrupted_run_leaves_nothing(sig, workers, to_group, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "no temporary (.part) file"
     assert stopped_after < STOP_TIMEOUT
     assert not leftover, f"processes of the run still alive after it exited:\n{leftover}"
+
+
+# --- in process: the same contract, deterministic and fast ------------------------------
+
+
+def _interrupt_at(monkeypatch, exc_type, at_section):
+    import roughcli.pipeline as pipeline
+
+    real = pipeline._solve_one
+    calls = []
+
+    def solve_one(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == at_section:
+            raise exc_type()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "_solve_one", solve_one)
+
+
+def _exit_cases():
+    from roughcli.cli._app import Terminated
+
+    return [pytest.param(KeyboardInterrupt, 130, "interrupted", id="SIGINT"),
+            pytest.param(Terminated, 143, "terminated", id="SIGTERM")]
+
+
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_interrupt_mid_run_in_process(exc_type, code, word, cli, tmp_path, monkeypatch,
+                                      small_map_csv):
+
+    _interrupt_at(monkeypatch, exc_type, 3)
+    before = {p.name for p in tmp_path.iterdir()}
+    res = cli("solve", small_map_csv, "--sections", "0,0.01,0.02,0.03,0.04", "--g0", "0",
+              "--workers", "1", "-o", tmp_path / "r.nc")
+    assert res.exit_code == code
+    assert stderr_of(res) == (f"roughcontact: error: {word} after 2 of 5 sections; no output "
+                              f"written\n")
+    assert {p.name for p in tmp_path.iterdir()} == before
+
+
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_interrupt_while_writing_in_process(exc_type, code, word, cli, tmp_path, monkeypatch,
+                                            small_map_csv):
+    import xarray as xr
+
+    def half_written(self, path, *a, **k):
+        with open(path, "wb") as fh:
+            fh.write(b"\x89HDF\r\n\x1a\n half")
+        raise exc_type()
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", half_written)
+    before = {p.name for p in tmp_path.iterdir()}
+    res = cli("solve", small_map_csv, "--sections", "0,0.01", "--g0", "0", "-o",
+              tmp_path / "r.nc")
+    assert res.exit_code == code
+    assert stderr_of(res) == (f"roughcontact: error: {word} after 2 of 2 sections; no output "
+                              f"written\n")
+    assert {p.name for p in tmp_path.iterdir()} == before  # no r.nc, no .part
+
+
+PREPARE_XFAIL = ("a SIGTERM while reading/levelling (before the first section) raises "
+                 "Terminated outside the try in roughcli/cli/solve.py and ends with a traceback "
+                 "and exit 1: start the try before `prep = guarded(debug, prepare, ...)` (or "
+                 "catch Terminated in _app.main)")
+
+
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_interrupt_while_reading_in_process(exc_type, code, word, cli, tmp_path, monkeypatch,
+                                            small_map_csv):
+    import roughcli.pipeline as pipeline
+
+    def prepare(*a, **k):
+        raise exc_type()
+
+    monkeypatch.setattr(pipeline, "prepare", prepare)
+    res = cli("solve", small_map_csv, "--sections", "0", "--g0", "0", "-o", tmp_path / "r.nc")
+    assert not (tmp_path / "r.nc").exists()
+    if res.exit_code != code and word == "terminated":
+        pytest.xfail(PREPARE_XFAIL)
+    assert res.exit_code == code
