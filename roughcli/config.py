@@ -46,6 +46,10 @@ SCHEMA = {
         "height_unit": (str, "", None),
         "level": (str, "", "plane"),
         "dataset": (str, "", None),
+        "length_unit": (str, "", None),
+        "resample": (bool, "", False),
+        "missing": (str, "", "interpolate"),
+        "max_gap": (int, "points", 5),
     },
     "sections": {
         "positions": (list, "mm", None),
@@ -215,6 +219,10 @@ def validate(cfg: RunConfig) -> None:
         raise ParameterError("`max_iter` must be None or positive integer.")
     if cfg["solver.workers"] is not None and cfg["solver.workers"] < 1:
         raise ParameterError(f"--workers = {cfg['solver.workers']} must be at least 1")
+    if cfg["input.missing"] not in ("interpolate", "error", "drop"):
+        raise ParameterError(f"--missing {cfg['input.missing']!r}: use interpolate, error or drop")
+    if cfg["input.max_gap"] < 0:
+        raise ParameterError(f"--max-gap = {cfg['input.max_gap']} must be a number of points >= 0")
     if cfg["input.level"] not in ("plane", "mean", "none"):
         raise ParameterError(f"--level {cfg['input.level']!r}: use plane, mean or none")
     ps = cfg["input.pixel_size"]

@@ -25,10 +25,12 @@ from .gap import gap_shape, reduced_radius, section_x
 from .heightmap import HeightMap
 from .kernel import InfluenceOperator, contact_modulus
 from .levelling import Reference, fit_reference
+from .missing import fill_missing
 from .readers import ReadOptions, iter_row_blocks, read_heightmap, reader_for
-from .results import SectionResult, section_result, to_dataset
+from .results import SectionResult, failed_section, section_result, to_dataset
 from .sections import SectionChoice, choose_rows
 from .solvers import make_solver
+from .solvers._common import SKIPPED
 
 __all__ = ["PreparedRun", "prepare", "solve_sections", "run", "RunResult", "file_sha256"]
 
@@ -49,6 +51,7 @@ class PreparedRun:
     g0: float | None  # mm
     load: float | None  # N/mm
     g0_rule: str
+    missing: dict  # row -> MissingResult (filled heights, counts, skip)
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,8 @@ def file_sha256(path) -> str:
 
 def _read_options(cfg: RunConfig) -> ReadOptions:
     return ReadOptions(pixel_size=cfg["input.pixel_size"], height_unit=cfg["input.height_unit"],
-                       dataset=cfg["input.dataset"])
+                       dataset=cfg["input.dataset"], length_unit=cfg["input.length_unit"],
+                       resample=bool(cfg["input.resample"]))
 
 
 def _section_choice(cfg: RunConfig) -> SectionChoice:
@@ -99,13 +103,13 @@ def prepare(path, cfg: RunConfig) -> PreparedRun:
         hm = HeightMap(hm.heights[rows], dx=hm.dx, dy=hm.dy,
                        valid=None if hm.valid is None else hm.valid[rows], rows=rows,
                        full_shape=hm.full_shape, metadata=hm.metadata, source=hm.source)
-    for k in rows:
-        bad = int((~np.isfinite(hm.row(k))).sum())
-        if bad:
-            raise InputFormatError(
-                f"section y = {k * hm.dy if hm.ny > 1 else 0.0:g} mm (row {k}) has {bad} invalid "
-                f"(NaN) heights: fill them in the file or choose other sections"
-            )
+    missing = {}
+    for k in rows:  # the missing-data policy; "error" raises here, before any solve
+        idx = int(np.nonzero(hm.row_index == k)[0][0])
+        y = k * hm.dy if hm.ny > 1 else 0.0
+        missing[int(k)] = fill_missing(hm.heights[idx], hm.valid_mask[idx], cfg["input.missing"],
+                                       max_gap=cfg["input.max_gap"], dx=hm.dx,
+                                       label=f"section y = {y:g} mm (row {k})")
     e_prime = contact_modulus(cfg["body1.modulus"], cfg["body1.poisson"],
                               cfg["body2.modulus"], cfg["body2.poisson"])
     radius = reduced_radius(cfg["body1.radius"], cfg["body2.radius"])
@@ -128,7 +132,7 @@ def prepare(path, cfg: RunConfig) -> PreparedRun:
             ref_len = 1.0
             ref_source = "default (paper's convention, 1 mm)"
     return PreparedRun(cfg, path, hm, rows, reference, e_prime, radius, float(ref_len),
-                       ref_source, None if g0 is None else float(g0), load, g0_rule)
+                       ref_source, None if g0 is None else float(g0), load, g0_rule, missing)
 
 
 def _partial(path) -> bool:
@@ -157,18 +161,26 @@ def _section_inputs(prep: PreparedRun, k: int):
     hm = prep.heightmap
     x = section_x(hm.nx, hm.dx)
     zref = prep.reference.row(k, hm.nx, hm.dx, hm.dy)
-    z = hm.row(k)
+    z = prep.missing[k].heights
     levelled = z - zref
     return x, levelled, gap_shape(x, z, zref, prep.radius)
 
 
 def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
+    y = k * prep.heightmap.dy if prep.heightmap.ny > 1 else 0.0
+    fill = prep.missing[k]
+    keep = bool(prep.config["output.fields"])
+    if fill.skip:  # mostly invalid, or a gap too long to bridge: recorded, not solved
+        finite = fill.heights[np.isfinite(fill.heights)]
+        zref = prep.reference.row(k, prep.heightmap.nx, prep.heightmap.dx, prep.heightmap.dy)
+        peak = float(np.nanmax(fill.heights - zref)) if finite.size else math.nan
+        return failed_section(k, y, SKIPPED, fill.message, highest_asperity=peak,
+                              n=prep.heightmap.nx, keep_arrays=keep,
+                              filled_points=fill.n_filled)
     x, levelled, gap = _section_inputs(prep, k)
     solution = solver(gap, g0=prep.g0, load=prep.load)
-    y = k * prep.heightmap.dy if prep.heightmap.ny > 1 else 0.0
-    return section_result(k, y, x, levelled, gap, solution,
-                          keep_arrays=bool(prep.config["output.fields"]),
-                          boundary=prep.config["loading.boundary"])
+    return section_result(k, y, x, levelled, gap, solution, filled_points=fill.n_filled,
+                          keep_arrays=keep, boundary=prep.config["loading.boundary"])
 
 
 def _worker_init(prep: PreparedRun) -> None:
@@ -258,6 +270,8 @@ def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
         "pixel_size_x_mm": hm.dx,
         "pixel_size_y_mm": hm.dy if np.isfinite(hm.dy) else "n/a (single profile)",
         "levelling": prep.reference.method,
+        "missing_policy": cfg["input.missing"],
+        "missing_max_gap_points": cfg["input.max_gap"],
         "levelling_offset_mm": prep.reference.offset,
         "levelling_slope_x": prep.reference.slope_x,
         "levelling_slope_y": prep.reference.slope_y,

@@ -74,7 +74,7 @@ def test_summary_json_on_stdout_parses_whole(tmp_path):
     payload = json.loads(proc.stdout)
     assert payload["sections"][0]["force"] == pytest.approx(856.7, rel=1e-3)
     assert payload["units"]["max_pressure"] == "MPa"
-    assert payload["parameters"]["solver"] == "clarabel"
+    assert payload["parameters"]["solver"] == "fast"  # the default solver
     assert proc.stderr == ""
 
 

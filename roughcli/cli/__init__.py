@@ -7,7 +7,7 @@ Each command lives in its own module and registers itself on ``app``; rich is us
 in this package.
 """
 
-from . import batch, plot, solve, summary, verify  # noqa: E402,F401  (register the commands)
+from . import batch, info, plot, solve, summary, verify  # noqa: E402,F401  (register the commands)
 from ._app import (
     EXIT_BAD_INPUT,
     EXIT_FAILED_SECTIONS,

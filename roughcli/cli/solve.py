@@ -6,6 +6,7 @@ import math
 import shlex
 import signal
 import sys
+import warnings
 from enum import Enum
 from pathlib import Path
 from typing import Annotated
@@ -46,6 +47,12 @@ class BoundaryChoice(str, Enum):
     periodic = "periodic"
 
 
+class MissingChoice(str, Enum):
+    interpolate = "interpolate"
+    error = "error"
+    drop = "drop"
+
+
 class SummaryFormat(str, Enum):
     table = "table"
     json = "json"
@@ -67,7 +74,7 @@ def _g0(value: str | None):
 
 @app.command()
 def solve(
-    input: Annotated[Path, typer.Argument(help="Height map: HDF5 (.h5) or text matrix (.csv, .txt).",
+    input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
     sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row).")] = None,
     all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
@@ -93,6 +100,10 @@ def solve(
     height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
     level: Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
     dataset: Annotated[str | None, typer.Option(help="HDF5 dataset holding the heights.")] = None,
+    missing: Annotated[MissingChoice | None, typer.Option(help="Invalid points: interpolate (default, linear along x), error, drop.")] = None,
+    max_gap: Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges [default 5].")] = None,
+    resample: Annotated[bool | None, typer.Option("--resample/--no-resample", help="Resample a non-uniform line scan onto a uniform grid.")] = None,
+    length_unit: Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say.")] = None,
     fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section.")] = None,
     compress: Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")] = None,
     summary: Annotated[SummaryFormat, typer.Option(help="table (stderr), json or csv (stdout), none.")] = SummaryFormat.table,
@@ -113,6 +124,8 @@ def solve(
         solver__max_iter=max_iter, solver__workers=workers,
         input__pixel_size=pixel_size, input__height_unit=height_unit,
         input__level=level.value if level else None, input__dataset=dataset,
+        input__missing=missing.value if missing else None, input__max_gap=max_gap,
+        input__resample=resample, input__length_unit=length_unit,
         output__fields=fields, output__compress=compress,
     )
     if g0 is not None and load is not None:
@@ -141,7 +154,20 @@ def solve(
 
     out_path = output if output is not None else default_output_path(input)
     guarded(debug, check_output_path, out_path, overwrite)
-    prep = guarded(debug, prepare, input, cfg)
+    with warnings.catch_warnings(record=True) as caught:  # e.g. an X3P checksum mismatch
+        warnings.simplefilter("always")
+        prep = guarded(debug, prepare, input, cfg)
+    for w in caught:
+        stderr_console().print(f"roughcontact: warning: {w.message}", markup=False, soft_wrap=True)
+    skipped = [k for k, m in prep.missing.items() if m.skip]
+    filled = sum(m.n_filled for m in prep.missing.values())
+    if filled and not quiet:
+        stderr_console().print(f"roughcontact: note: {filled} invalid points filled by linear "
+                               f"interpolation along x (--missing interpolate)", markup=False)
+    if skipped:
+        stderr_console().print(f"roughcontact: warning: {len(skipped)} sections skipped for "
+                               f"invalid points: {prep.missing[skipped[0]].message}",
+                               markup=False, soft_wrap=True)
 
     console = stderr_console()
     done = [0]
