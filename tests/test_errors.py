@@ -125,13 +125,14 @@ def b_inf_h5_other_row(tmp):
 def b_nan_section_csv(tmp):
     z = small_heights_um()
     z[2, [3, 9]] = np.nan
-    return ["solve", _csv(tmp, "nan.csv", z=z), "--sections", "0.02"]
+    return ["solve", _csv(tmp, "nan.csv", z=z), "--sections", "0.02", "--missing", "error"]
 
 
 def b_nan_section_h5(tmp):
     z = small_heights_um()
     z[2, [3, 9]] = np.nan
-    return ["solve", _h5(tmp, "nan.h5", {"heights": z}), "--sections", "0.02"]
+    return ["solve", _h5(tmp, "nan.h5", {"heights": z}), "--sections", "0.02", "--missing",
+            "error"]
 
 
 def b_h5_no_2d(tmp):
@@ -284,6 +285,8 @@ def b_long_displacement_pool(tmp):
 
 
 NAME = r"'[^']*{}'"  # a quoted path ending in the file name
+NAN_MESSAGE = (r"section y = 0\.02 mm \(row 2\) has 2 invalid points \(longest run 1\): use "
+               r"--missing interpolate or --missing drop, or choose other sections")
 
 CASES = {
     # id: (builder, regex of the message after "roughcontact: error: ")
@@ -313,12 +316,10 @@ CASES = {
     "inf in h5, other row": (b_inf_h5_other_row, r"dataset '/heights' in 'inf\.h5' has Inf "
                              r"heights \(first in row 5\): replace them by NaN for missing "
                              r"points"),
-    "nan in chosen section (csv)": (b_nan_section_csv, r"section y = 0\.02 mm \(row 2\) has 2 "
-                                    r"invalid \(NaN\) heights: fill them in the file or choose "
-                                    r"other sections"),
-    "nan in chosen section (h5)": (b_nan_section_h5, r"section y = 0\.02 mm \(row 2\) has 2 "
-                                   r"invalid \(NaN\) heights: fill them in the file or choose "
-                                   r"other sections"),
+    # NaN points are missing points: interpolated by default (--missing interpolate), an
+    # error before any solve with --missing error
+    "nan in chosen section (csv)": (b_nan_section_csv, NAN_MESSAGE),
+    "nan in chosen section (h5)": (b_nan_section_h5, NAN_MESSAGE),
     "hdf5 without 2-D dataset": (b_h5_no_2d, r"'flat\.h5' has no 2-D dataset: it must hold a "
                                  r"height map"),
     "hdf5 with several 2-D datasets": (b_h5_several_2d, r"'two\.h5' has several 2-D datasets "
