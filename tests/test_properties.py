@@ -11,9 +11,11 @@ Examples are few (25 to 40 each) and deadlines off, so the module runs in well u
 
 from __future__ import annotations
 
+import atexit
 import gzip
 import io
 import math
+import shutil
 import tempfile
 import warnings
 import zipfile
@@ -149,6 +151,7 @@ MAGICS = [b"", b"\x89HDF\r\n\x1a\n", b"PK\x03\x04", b"CDF\x01", b"CDF\x02", b"\x
 OPTIONS = [ReadOptions(), ReadOptions(pixel_size=0.001, height_unit="um")]
 
 _DIR = Path(tempfile.mkdtemp(prefix="roughcli-fuzz-"))
+atexit.register(shutil.rmtree, _DIR, ignore_errors=True)
 
 
 def _try_read(path: Path):
