@@ -10,8 +10,8 @@ import hashlib
 import math
 import multiprocessing
 import os
+import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -184,12 +184,15 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
 
 
 def _worker_init(prep: PreparedRun) -> None:
+    # Ctrl-C reaches the whole process group; the parent alone handles it and ends the pool.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER.clear()
-    _WORKER["prep"] = prep
-    _WORKER["solver"] = _build_solver(prep)  # K (and its spectrum) once per worker
+    _WORKER["prep"] = prep  # no solver here: a raising initializer makes Pool respawn forever
 
 
 def _worker_solve(k: int) -> SectionResult:
+    if "solver" not in _WORKER:
+        _WORKER["solver"] = _build_solver(_WORKER["prep"])  # K once per worker
     return _solve_one(_WORKER["prep"], _WORKER["solver"], int(k))
 
 
@@ -221,12 +224,14 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
                 on_section_done(i + 1, len(rows), results[-1])
         return results
     # spawn, not fork: a forked child can inherit locks held by BLAS/solver threads and
-    # hang. The prepared run (the chosen rows only) is pickled once per worker.
+    # hang. The prepared run (the chosen rows only) is pickled once per worker. The solver
+    # is built once here first, so that bad parameters raise in the parent.
+    _build_solver(prep)
     ctx = multiprocessing.get_context("spawn")
-    chunk = max(1, len(rows) // (workers * 8))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                             initargs=(prep,)) as pool:
-        for i, res in enumerate(pool.map(_worker_solve, rows, chunksize=chunk)):
+    chunk = max(1, min(4, len(rows) // (workers * 8)))
+    # Pool.__exit__ terminates the workers, so an interrupt does not wait for the queue.
+    with ctx.Pool(workers, initializer=_worker_init, initargs=(prep,)) as pool:
+        for i, res in enumerate(pool.imap(_worker_solve, rows, chunksize=chunk)):
             results.append(res)
             if on_section_done:
                 on_section_done(i + 1, len(rows), res)

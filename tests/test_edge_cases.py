@@ -245,11 +245,7 @@ def test_one_failing_section_among_good_ones(cli, tmp_path, rough_csv, monkeypat
     assert row["force"] == "nan"
     assert re.search(r"1 of 3 sections failed: y=0\.02 \(" + message.split(":")[0],
                      unwrap(stderr_of(res)))
-    if codes[1] != status:
-        assert (mode, codes[1]) == ("raise", NOT_CONVERGED)
-        pytest.xfail("a backend that raises is recorded with status 3 (not converged) and the "
-                     "message 'solver failed: ...': roughcli/solvers/__init__.py "
-                     "SectionSolver.__call__ should give it status SOLVER_FAILED (5)")
+    assert codes[1] == status
 
 
 def test_failed_fast_solver_is_recorded(tmp_path):

@@ -398,7 +398,7 @@ POOL_INIT_XFAIL = (
     "_build_solver(prep) (or check_positive_definite in prepare) in the parent before the pool "
     "starts"
 )
-XFAIL_CASES = {"displacement control, L >= 4 mm, 2 workers": POOL_INIT_XFAIL}
+XFAIL_CASES: dict = {}  # every case passes now; kept for new known failures
 
 
 @pytest.mark.parametrize("case", [
@@ -429,8 +429,7 @@ def assert_one_error_line(err: str, pattern: str):
     """
     unwrapped = unwrap(err)
     assert re.fullmatch(r"roughcontact: error: " + pattern + r"\n", unwrapped), err
-    if err.count("\n") != 1:
-        pytest.xfail(WRAP_XFAIL)
+    assert err.count("\n") == 1, err
 
 
 def test_debug_shows_the_traceback(cli, tmp_path, capfd):

@@ -247,7 +247,7 @@ NETCDF_XFAIL = (
 )
 HDF5_EXTENSIONS = [
     ".h5",
-    pytest.param(".nc", marks=pytest.mark.xfail(reason=NETCDF_XFAIL, strict=False)),
+    ".nc",
 ]
 
 
@@ -297,8 +297,7 @@ NETCDF_FOUND_FAILS = {0, 1, 2, 3, 4}  # layouts the NetCDF reader still lets thr
 
 @pytest.mark.parametrize("layout, ext", [
     pytest.param(layout, ext, id=f"found{i}-{ext}", marks=(
-        [pytest.mark.xfail(reason=NETCDF_XFAIL, strict=False)]
-        if ext == ".nc" and i in NETCDF_FOUND_FAILS else []))
+        []))
     for ext in (".h5", ".nc") for i, layout in enumerate(FOUND)])
 def test_found_hdf5_layouts(layout, ext, tmp_path):
     if ext not in READERS:
@@ -366,9 +365,8 @@ def test_no_reader_returns_inf(reader, tmp_path):
         pytest.skip(f"no {reader} reader registered")
     path = _inf_files(tmp_path)[reader]
     try:
-        hm = read_heightmap(path)
+        read_heightmap(path)
     except RoughContactError as exc:
         assert "Inf" in str(exc) or "inf" in str(exc), exc
         return
-    assert np.isinf(hm.heights).any()  # it came through
-    pytest.xfail(INF_XFAIL)
+    raise AssertionError(f"{path.name}: Inf heights came through the reader")

@@ -131,8 +131,6 @@ def test_interrupted_run_leaves_nothing(sig, workers, to_group, tmp_path):
         _, err = proc.communicate(timeout=30)
     err = err.decode(errors="replace")
     if timed_out:
-        if workers > 1:
-            pytest.xfail(POOL_XFAIL)
         pytest.fail(f"the run did not stop within {STOP_TIMEOUT} s of the signal")
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[sig]
     word = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}[sig]
@@ -223,6 +221,4 @@ def test_interrupt_while_reading_in_process(exc_type, code, word, cli, tmp_path,
     monkeypatch.setattr(pipeline, "prepare", prepare)
     res = cli("solve", small_map_csv, "--sections", "0", "--g0", "0", "-o", tmp_path / "r.nc")
     assert not (tmp_path / "r.nc").exists()
-    if res.exit_code != code and word == "terminated":
-        pytest.xfail(PREPARE_XFAIL)
     assert res.exit_code == code

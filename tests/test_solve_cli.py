@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
+from helpers import CONFIGS, SAMPLE, STEEL_E_PRIME, TABLE2, solvers, write_csv
 from typer.testing import CliRunner
 
-from helpers import CONFIGS, SAMPLE, STEEL_E_PRIME, TABLE2, solvers, write_csv
 from roughcli.cli import app
 from roughcli.results import VARIABLE_ATTRS
 

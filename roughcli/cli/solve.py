@@ -154,9 +154,14 @@ def solve(
 
     out_path = output if output is not None else default_output_path(input)
     guarded(debug, check_output_path, out_path, overwrite)
-    with warnings.catch_warnings(record=True) as caught:  # e.g. an X3P checksum mismatch
-        warnings.simplefilter("always")
-        prep = guarded(debug, prepare, input, cfg)
+    try:
+        with warnings.catch_warnings(record=True) as caught:  # e.g. an X3P checksum mismatch
+            warnings.simplefilter("always")
+            prep = guarded(debug, prepare, input, cfg)
+    except KeyboardInterrupt:
+        fail("interrupted while reading the input; no output written", EXIT_INTERRUPTED)
+    except Terminated:
+        fail("terminated while reading the input; no output written", EXIT_TERMINATED)
     for w in caught:
         stderr_console().print(f"roughcontact: warning: {w.message}", markup=False, soft_wrap=True)
     skipped = [k for k, m in prep.missing.items() if m.skip]
@@ -217,7 +222,7 @@ def solve(
         listing = ", ".join(f"y={s.y:g} ({s.status_message})" for s in failed[:10])
         more = f" and {len(failed) - 10} more" if len(failed) > 10 else ""
         console.print(f"roughcontact: warning: {len(failed)} of {total} sections failed: "
-                      f"{listing}{more}", markup=False)
+                      f"{listing}{more}", markup=False, soft_wrap=True)
         if strict:
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 

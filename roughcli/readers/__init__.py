@@ -266,9 +266,14 @@ def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> Heigh
         hm = replace(hm, source=Path(path), metadata={**hm.metadata, "compression": "gzip"})
     else:
         hm = reader.read(path, options, rows=rows)
-    if not np.isfinite(hm.heights[np.asarray(hm.valid_mask)]).all():
-        raise InputFormatError(f"{path.name!r} has Inf heights: remove or mask them")
+    _refuse_inf(hm.heights, path)
     return hm
+
+
+def _refuse_inf(heights, path):
+    # NaN is an invalid point (see --missing); Inf is a broken value, never a height.
+    if np.isinf(heights).any():
+        raise InputFormatError(f"{path.name!r} has Inf heights: remove them or mark them invalid (NaN)")
 
 
 def iter_row_blocks(path, options: ReadOptions | None = None, block_rows: int = 512):

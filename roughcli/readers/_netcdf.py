@@ -88,6 +88,16 @@ def _coord_step(ds, dim, path):
     return float(abs(steps.mean()) * unit_to_mm(str(unit), f"units of {dim!r}")), str(unit)
 
 
+def _attr_length(var, key, path):
+    try:
+        return float(np.asarray(var.attrs[key], dtype=float).item())
+    except (TypeError, ValueError):
+        raise MetadataError(
+            f"attribute {key} = {var.attrs[key]!r} of {var.name!r} in {path.name!r} is not a "
+            f"single number"
+        ) from None
+
+
 def _metadata(ds, var, ydim, xdim, path, options):
     from . import resolve_height_unit, resolve_spacing
 
@@ -101,8 +111,8 @@ def _metadata(ds, var, ydim, xdim, path, options):
                 f"variable {var.name!r} in {path.name!r} has dx/dy but no length_unit attribute"
             )
         factor = unit_to_mm(str(length_unit), "length_unit")
-        file_dx = float(var.attrs["dx"]) * factor if "dx" in var.attrs else None
-        file_dy = float(var.attrs["dy"]) * factor if "dy" in var.attrs else None
+        file_dx = _attr_length(var, "dx", path) * factor if "dx" in var.attrs else None
+        file_dy = _attr_length(var, "dy", path) * factor if "dy" in var.attrs else None
     if file_dx is None and file_dy is not None:
         file_dx = file_dy
     single = ydim is None or var.sizes[ydim] == 1
@@ -121,8 +131,11 @@ def _prepared(path, options):
     ds = _open(path)
     try:
         var = _variable(ds, options.dataset, path)
-        if not np.issubdtype(var.dtype, np.number):
-            raise InputFormatError(f"variable {var.name!r} in {path.name!r} is not numeric")
+        if not np.issubdtype(var.dtype, np.number) or np.issubdtype(var.dtype, np.complexfloating):
+            raise InputFormatError(f"variable {var.name!r} in {path.name!r} is not real-valued")
+        if 0 in var.shape:
+            raise InputFormatError(f"variable {var.name!r} in {path.name!r} is empty "
+                                   f"(shape {tuple(var.shape)})")
         var, ydim, xdim = _orient(var)
         dx, dy, factor, meta = _metadata(ds, var, ydim, xdim, path, options)
     except Exception:
@@ -168,4 +181,7 @@ def iter_row_blocks(path, options, block_rows):
         for start in range(0, ny, block_rows):
             stop = min(ny, start + block_rows)
             z = np.asarray(var.isel({ydim: slice(start, stop)}).values, dtype=float) * factor
+            if np.isinf(z).any():
+                raise InputFormatError(f"{path.name!r} has Inf heights: remove them or mark "
+                                       f"them invalid (NaN)")
             yield np.arange(start, stop), z, np.isfinite(z)

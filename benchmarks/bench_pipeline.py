@@ -1,0 +1,77 @@
+"""Benchmark: a whole 702 x 702 map, end to end (read, level, solve, write NetCDF).
+
+    python benchmarks/bench_pipeline.py            # fast: all 702 sections; clarabel: every 50th row
+    python benchmarks/bench_pipeline.py --clarabel-all   # also clarabel on all 702 (minutes)
+
+Each row runs the installed ``roughcontact solve sample_data/liner.h5 --all-sections``
+(or ``--every K``) in a fresh process, as a user pays it: interpreter start, imports,
+reading, levelling, solving, writing. The median of ``--repeat`` runs is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_data" / "liner.h5"
+CONFIG = ROOT / "configs" / "paper-liner.toml"
+
+
+def exe():
+    found = shutil.which("roughcontact", path=str(Path(sys.executable).parent))
+    return [found] if found else [sys.executable, "-m", "roughcli"]
+
+
+def timed(args, repeat):
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            out = Path(tmp) / f"r{i}.nc"
+            start = time.perf_counter()
+            proc = subprocess.run([*exe(), "solve", str(SAMPLE), "--config", str(CONFIG),
+                                   *args, "-o", str(out), "--summary", "none", "-q"],
+                                  capture_output=True, text=True)
+            times.append(time.perf_counter() - start)
+            if proc.returncode != 0:
+                raise SystemExit(f"failed: {' '.join(args)}\n{proc.stderr}")
+    return statistics.median(times)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--clarabel-all", action="store_true")
+    args = parser.parse_args(argv)
+    rows = [
+        ("fast", "all 702", 1, ["--all-sections", "--solver", "fast", "--workers", "1"]),
+        ("fast", "all 702", 2, ["--all-sections", "--solver", "fast", "--workers", "2"]),
+        ("clarabel", "every 50th (15)", 2, ["--every", "50", "--solver", "clarabel", "--workers", "2"]),
+    ]
+    if args.clarabel_all:
+        rows.append(("clarabel", "all 702", 2, ["--all-sections", "--solver", "clarabel",
+                                                "--workers", "2"]))
+    print(f"{'solver':9s} {'sections':16s} {'workers':>7s} {'wall [s]':>9s} {'per section [ms]':>17s}")
+    results = {}
+    for solver, label, workers, extra in rows:
+        repeat = 1 if label == "all 702" and solver == "clarabel" else args.repeat
+        t = timed(extra, repeat)
+        n = 702 if label.startswith("all") else 15
+        results[(solver, label, workers)] = t
+        print(f"{solver:9s} {label:16s} {workers:7d} {t:9.2f} {1000 * t / n:17.2f}", flush=True)
+    fast = min(results[("fast", "all 702", 1)], results[("fast", "all 702", 2)])
+    clar = results.get(("clarabel", "all 702", 2))
+    if clar is None:
+        clar = results[("clarabel", "every 50th (15)", 2)] / 15 * 702
+        print(f"\nclarabel, all 702 sections extrapolated from 15: {clar:.0f} s")
+    print(f"fast, all 702 sections end to end: {fast:.2f} s  ({clar / fast:.0f}x faster end to end)")
+
+
+if __name__ == "__main__":
+    main()
