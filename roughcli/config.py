@@ -193,7 +193,7 @@ def validate(cfg: RunConfig) -> None:
                                  f"(give it in Pa, e.g. 210e9 for steel)")
         nu = cfg[f"{body}.poisson"]
         if not (-1.0 < nu < 0.5):
-            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5)")
+            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5): give Poisson's ratio, e.g. 0.3 for steel")
         r = cfg[f"{body}.radius"]
         if math.isnan(r) or r <= 0:
             raise ParameterError(f"{body}.radius = {r!r} mm must be positive (inf for a flat body)")

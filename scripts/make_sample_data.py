@@ -95,7 +95,7 @@ def write_wavy(path: Path, n: int):
     dx = x[1] - x[0]
     with open(path, "w") as fh:
         fh.write("# The paper's analytic wavy profile, Eq. (3.1): gap term 0.001 cos(50 x), x in mm\n")
-        fh.write("# heights z = -0.001 cos(50 x) on x = linspace(-1, 1, %d); solve with --level none\n" % n)
+        fh.write(f"# heights z = -0.001 cos(50 x) on x = linspace(-1, 1, {n}); solve with --level none\n")
         fh.write(f"# dx = {float(dx)!r} mm\n")
         fh.write("# height_unit = mm\n")
         fh.write(",".join(repr(float(v)) for v in z) + "\n")

@@ -333,7 +333,7 @@ CASES = {
                r"\(give it in Pa, e\.g\. 210e9 for steel\)"),
     "E2 < 0": (b_modulus2_negative, r"body2\.modulus = -210000000000\.0 Pa is not a positive "
                r"Young's modulus \(give it in Pa, e\.g\. 210e9 for steel\)"),
-    "nu = 0.5": (b_poisson_half, r"body1\.poisson = 0\.5 is outside \(-1, 0\.5\).*"),
+    "nu = 0.5": (b_poisson_half, r"body1\.poisson = 0\.5 is outside \(-1, 0\.5\): give Poisson.s ratio, e\.g\. 0\.3 for steel"),
     "nu = -1": (b_poisson_minus_one, r"body2\.poisson = -1\.0 is outside \(-1, 0\.5\).*"),
     "nu = 0.7": (b_poisson_big, r"body1\.poisson = 0\.7 is outside \(-1, 0\.5\).*"),
     "R = 0": (b_radius_zero, r"body1\.radius = 0\.0 mm must be positive \(inf for a flat body\)"),
