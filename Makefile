@@ -21,9 +21,9 @@ demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(BIN)/roughcontact solve sample_data/liner.h5 --config configs/paper-liner.toml \
 		--fields --overwrite -o $(OUT)/liner.contact.nc
-	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc --section 0.4 -o $(OUT)/section.png --dpi 120 --overwrite
-	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc -o $(OUT)/overview.png --dpi 120 --overwrite
-	@echo "plots: $(OUT)/section.png $(OUT)/overview.png"
+	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc --section 0.4 -o docs/img/section.png --dpi 120 --overwrite -q
+	$(BIN)/roughcontact plot $(OUT)/liner.contact.nc -o docs/img/overview.png --dpi 120 --overwrite -q
+	@echo "plots (the README's figures): docs/img/section.png docs/img/overview.png"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
