@@ -82,7 +82,9 @@ _INT_FILL = -1
 _PADDING_NOTE = ("-1 (integers), NaN (numbers) or '' (text) where a file has fewer sections "
                  "than the dimension")
 # Batch-level global attributes (not run attributes of a file).
-_BATCH_ATTRS = ("history", "batch_config", "per_file_attributes", "batch_padding")
+_BATCH_ATTRS = ("history", "batch_config", "per_file_attributes", "batch_padding",
+                "edge_load_window", "edge_load_threshold", "edge_load_flagged_sections",
+                "edge_load_warning")  # batch-wide, recomputed on every write
 # Config keys that do not change the numbers, left out of the resume check.
 _CONFIG_IGNORED = ("solver.workers", "output.compress")
 
@@ -524,7 +526,24 @@ def _stack(names, parts, history, config_json):
     glob_attrs["batch_config"] = config_json
     glob_attrs["per_file_attributes"] = " ".join(varying)
     glob_attrs["batch_padding"] = _PADDING_NOTE
+    glob_attrs.update(_edge_summary(data_vars.get("edge_load_share")))
     return xr.Dataset(data_vars=data_vars, coords=coords, attrs=glob_attrs)
+
+
+def _edge_summary(share) -> dict:
+    """Batch-wide edge-loading attributes (roughcli.edge), from the (file, section) shares."""
+    from .edge import DEFAULT_WINDOW, default_threshold, edge_warning
+
+    values = np.asarray(share.values if share is not None else [], dtype=float)
+    finite = values[np.isfinite(values)]
+    flagged = int(np.sum(finite > default_threshold()))
+    worst = float(finite.max()) if finite.size else math.nan
+    return {
+        "edge_load_window": DEFAULT_WINDOW,
+        "edge_load_threshold": default_threshold(),
+        "edge_load_flagged_sections": flagged,
+        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
+    }
 
 
 def _split_batch(ds):

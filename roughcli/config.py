@@ -184,6 +184,17 @@ def build_config(config_file=None, **flags) -> RunConfig:
     return cfg
 
 
+def plausibility_warnings(cfg: RunConfig) -> list[str]:
+    """Values that are valid but probably a unit slip (the CLI prints them as warnings)."""
+    out = []
+    for body in ("body1", "body2"):
+        e = cfg[f"{body}.modulus"]
+        if e < 1e6:
+            out.append(f"{body}.modulus = {e:g} Pa is implausibly small for a solid: moduli are "
+                       f"in Pa (210e9 for steel), not GPa or MPa")
+    return out
+
+
 def validate(cfg: RunConfig) -> None:
     """Range checks of the physical and solver parameters, with the fix in the message."""
     for body in ("body1", "body2"):

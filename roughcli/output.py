@@ -65,6 +65,9 @@ def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False) -
         ds.to_netcdf(tmp, engine=NETCDF_ENGINE, encoding=_encoding(ds, compress))
         if path.exists() and not overwrite:  # appeared while we were solving
             raise OutputError(f"output {str(path)!r} exists: pass --overwrite to replace it")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a result is an ordinary file
         os.replace(tmp, path)
     except OSError as exc:
         with contextlib.suppress(OSError):

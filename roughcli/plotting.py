@@ -78,7 +78,7 @@ PATCH_STYLE = dict(color="tab:red", alpha=0.22, linewidth=0)
 
 # --- reading a result ---------------------------------------------------------------------
 
-def open_result(path):
+def open_result(path, *, allow_batch: bool = False):
     """Load a result file written by ``roughcontact solve`` into memory.
 
     Parameters
@@ -114,6 +114,11 @@ def open_result(path):
         raise InputFormatError(
             f"{path.name!r} is not a roughcontact result (no per-section force variable): "
             f"give a file written by roughcontact solve"
+        )
+    if "file" in ds.sizes and not allow_batch:
+        raise InputFormatError(
+            f"{path.name!r} is a batch result (file, section): plot one file's result from "
+            f"roughcontact solve, or use roughcontact summary on the batch file"
         )
     ds.encoding["source"] = str(path)
     return ds

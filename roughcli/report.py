@@ -32,6 +32,9 @@ SUMMARY_COLUMNS = {
     "solve_time": ("solve_time", "s"),
     "status": ("status", "1"),
     "status_message": ("status_message", "1"),
+    "max_contact_gap": ("max_contact_gap", "mm"),
+    "filled_points": ("filled_points", "1"),
+    "edge_load_share": ("edge_load_share", "1"),
 }
 
 
@@ -47,10 +50,24 @@ def _plain(value):
 
 
 def summary_rows(ds) -> list[dict]:
-    """One dict per section with the columns of :data:`SUMMARY_COLUMNS`."""
+    """One dict per section with the columns of :data:`SUMMARY_COLUMNS`.
+
+    A batch result (dimensions file, section) gives one row per solved section of every
+    file, with a leading ``file`` column; padding sections (row < 0) are left out.
+    """
     rows = []
-    n = ds.sizes["section"]
-    for i in range(n):
+    if "file" in ds.sizes:
+        for f in range(ds.sizes["file"]):
+            for i in range(ds.sizes["section"]):
+                if "row" in ds.variables and int(ds["row"].values[f, i]) < 0:
+                    continue
+                row = {"file": str(ds["file"].values[f])}
+                for col, (var, _) in SUMMARY_COLUMNS.items():
+                    if var in ds.variables and ds[var].dims == ("file", "section"):
+                        row[col] = _plain(ds[var].values[f, i])
+                rows.append(row)
+        return rows
+    for i in range(ds.sizes["section"]):
         row = {}
         for col, (var, _) in SUMMARY_COLUMNS.items():
             if var in ds.variables:

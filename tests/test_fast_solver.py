@@ -16,8 +16,6 @@ from roughcli.solvers._common import (
     CONVERGED,
     NO_CONTACT,
     NOT_CONVERGED,
-    SOLVER_FAILED,
-    STATUS_MESSAGES,
     interference_scale,
 )
 from roughcli.solvers._fast import FastBackend
@@ -184,7 +182,8 @@ def test_non_convergence_is_reported():
     sol = solve_contact(op, gap, g0=g0, solver="fast", max_iter=1)
     assert sol.status == NOT_CONVERGED
     assert not sol.success
-    assert "did not converge in 1 iterations" in sol.message
+    assert "stopped after 1 set update:" in sol.message
+    assert "contact set was still changing" in sol.message
 
 
 # ------------------------------------------------------------------ periodic
@@ -207,11 +206,9 @@ def test_periodic_displacement_control_is_refused():
     op = InfluenceOperator(n, 1.0 / n, E_PRIME, boundary="periodic")
     with pytest.raises(ParameterError, match="load"):
         FastBackend(op, tol=1e-9, max_iter=None).solve(np.zeros(n), g0=-1e-3, load=None)
-    sol = make_solver(op, "fast")(np.zeros(n), g0=-1e-3)
-    # The dispatcher turns the error into a failed section (its status comes out as
-    # NOT_CONVERGED from check_solution, with the "solver failed" message).
-    assert not sol.success
-    assert sol.message.startswith(STATUS_MESSAGES[SOLVER_FAILED]) and "load" in sol.message
+    # make_solver refuses it before any section is solved (bad input raises up front).
+    with pytest.raises(ParameterError, match=r"periodic kernel has no mean mode.*use --load"):
+        make_solver(op, "fast")
 
 
 def test_backend_pickles_and_is_reusable():

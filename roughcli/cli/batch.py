@@ -60,7 +60,7 @@ def batch(
                                          show_default=False)],
     resume: Annotated[bool, typer.Option(help="Skip files already in the output (same name and SHA-256) and add the rest to it.")] = False,
     dask: Annotated[str | None, typer.Option(help="Run on Dask: 'local' (a LocalCluster of --workers processes) or a scheduler address, e.g. tcp://host:8786.")] = None,
-    workers: Annotated[int | None, typer.Option(help="Processes (per file) for the local pool or --dask local [default: the machine's cores].")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes (per file) for the local pool or --dask local (default: the machine's cores).")] = None,
     sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row), on every file.")] = None,
     all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
     every: Annotated[int | None, typer.Option(help="Solve every K-th row.")] = None,
@@ -68,7 +68,7 @@ def batch(
     overwrite: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
     g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq of each file.")] = None,
     load: Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
-    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm [default 1].")] = None,
+    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm (default 1).")] = None,
     boundary: Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")] = None,
     modulus1: Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
     poisson1: Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")] = None,
@@ -171,10 +171,14 @@ def batch(
         listing = ", ".join(f"{n} ({e})" for n, e in bad_files[:5])
         more = f" and {len(bad_files) - 5} more" if len(bad_files) > 5 else ""
         console.print(f"roughcontact: warning: {len(bad_files)} of {total} files could not be "
-                      f"read or solved: {listing}{more}", markup=False)
+                      f"read or solved: {listing}{more}", markup=False, soft_wrap=True)
     if bad_sections:
         console.print(f"roughcontact: warning: {bad_sections} sections failed (see status and "
                       f"status_message in {output})", markup=False)
+    flagged = int(ds.attrs.get("edge_load_flagged_sections", 0))
+    if flagged:
+        console.print(f"roughcontact: warning: {flagged} sections: {ds.attrs['edge_load_warning']}",
+                      markup=False, soft_wrap=True)
     if strict and (bad_files or bad_sections):
         raise typer.Exit(EXIT_FAILED_SECTIONS)
 

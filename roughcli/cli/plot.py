@@ -16,7 +16,7 @@ __all__ = ["plot"]
 def plot(
     result: Annotated[Path, typer.Argument(help="Result file written by `roughcontact solve` (.nc).",
                                            show_default=False)],
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="Figure file: .png, .pdf or .svg [default: <result stem>.png, or <result stem>.y<Y>.png with --section].")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Figure file: .png, .pdf or .svg (default: <result stem>.png, or <result stem>.y<Y>.png with --section).")] = None,
     section: Annotated[float | None, typer.Option(help="y of one solved section in mm: the paper's gap and pressure figure (needs solve --fields). Without it: the overview page.")] = None,
     absolute: Annotated[bool, typer.Option(help="Section figure in physical units (mm, MPa) instead of the paper's normalisation.")] = False,
     dpi: Annotated[float, typer.Option(help="Resolution of PNG output, dots per inch.")] = 150.0,

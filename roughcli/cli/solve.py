@@ -76,15 +76,15 @@ def _g0(value: str | None):
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row).")] = None,
+    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: every row).")] = None,
     all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
     every: Annotated[int | None, typer.Option(help="Solve every K-th row.")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config; flags override it.")] = None,
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file [default: <input stem>.contact.nc].")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file (default: <input stem>.contact.nc in the current folder).")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
     g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq.")] = None,
     load: Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
-    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm [default 1].")] = None,
+    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm (default 1).")] = None,
     boundary: Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")] = None,
     modulus1: Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
     poisson1: Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")] = None,
@@ -95,13 +95,13 @@ def solve(
     solver: Annotated[SolverChoice | None, typer.Option(help="fast (default) or clarabel (the paper's QP).")] = None,
     tol: Annotated[float | None, typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")] = None,
     max_iter: Annotated[int | None, typer.Option(help="Solver iteration limit.")] = None,
-    workers: Annotated[int | None, typer.Option(help="Processes for sections [default: the machine's cores].")] = None,
+    workers: Annotated[int | None, typer.Option(help="Processes for sections (default: the machine's cores).")] = None,
     pixel_size: Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say.")] = None,
     height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
     level: Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
     dataset: Annotated[str | None, typer.Option(help="HDF5 dataset holding the heights.")] = None,
     missing: Annotated[MissingChoice | None, typer.Option(help="Invalid points: interpolate (default, linear along x), error, drop.")] = None,
-    max_gap: Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges [default 5].")] = None,
+    max_gap: Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges (default 5).")] = None,
     resample: Annotated[bool | None, typer.Option("--resample/--no-resample", help="Resample a non-uniform line scan onto a uniform grid.")] = None,
     length_unit: Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say.")] = None,
     fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section.")] = None,
@@ -149,6 +149,10 @@ def solve(
         return cfg
 
     cfg = guarded(debug, _build)
+    from ..config import plausibility_warnings
+
+    for message in plausibility_warnings(cfg):
+        stderr_console().print(f"roughcontact: warning: {message}", markup=False, soft_wrap=True)
     from ..output import check_output_path, default_output_path, write_netcdf
     from ..pipeline import prepare, run
 
@@ -210,6 +214,15 @@ def solve(
              EXIT_TERMINATED)
 
     failed = result.failed
+    from ..solvers import STATUS_MESSAGES
+    from ..solvers._common import NO_CONTACT
+
+    if prep.load is None and all(s.status == NO_CONTACT for s in result.sections):
+        peak = max(s.highest_asperity for s in result.sections)
+        console.print(f"roughcontact: note: {STATUS_MESSAGES[NO_CONTACT]} on any section: "
+                      f"g0 = {prep.g0:.4g} mm is above the highest asperity ({peak:.4g} mm); "
+                      f"lower --g0 (0.2 Sq = {0.2 * prep.reference.sq:.4g} mm) or give --load",
+                      markup=False, soft_wrap=True)
     edge_sections = result.dataset.attrs.get("edge_load_sections", "none")
     if edge_sections != "none":
         ys = edge_sections.split(", ")
@@ -252,7 +265,9 @@ def summary_table(ds, rows=None):
 
     rows = rows if rows is not None else summary_rows(ds)
     a = ds.attrs
-    title = (f"{Path(str(a.get('input_file', ''))).name}: {a.get('control', '')} control, "
+    source = (Path(str(a["input_file"])).name if "input_file" in a
+              else f"batch of {ds.sizes.get('file', 0)} files")
+    title = (f"{source}: {a.get('control', '')} control, "
              f"E' = {float(a.get('contact_modulus_MPa', math.nan)):.6g} MPa, "
              f"l = {a.get('reference_length_mm')} mm, solver {a.get('solver')}")
     table = Table(title=title, title_justify="left")
@@ -265,10 +280,12 @@ def summary_table(ds, rows=None):
             ("penetr.\n[mm]", "max_penetration", "{:.0e}"),
             ("|p e|\n[N/mm]", "max_complementarity", "{:.0e}"),
             ("time\n[s]", "solve_time", "{:.3f}"), ("status", "status_message", "{}")]
+    if rows and "file" in rows[0]:
+        cols.insert(0, ("file", "file", "{}"))
     from rich.markup import escape
 
     for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head == "status" else "right",
+        table.add_column(escape(head), justify="left" if head in ("status", "file") else "right",
                          no_wrap=head != "status")
     for r in rows:
         cells = []

@@ -31,7 +31,7 @@ def summary(
     from ..plotting import open_result
     from ..report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
-    ds = guarded(debug, open_result, result)
+    ds = guarded(debug, open_result, result, allow_batch=True)
     rows = summary_rows(ds)
     if fmt == SummaryOutput.csv:
         sys.stdout.write(rows_to_csv(rows))

@@ -30,7 +30,8 @@ def _open(path):
 
     engine = "scipy" if _magic(path, 3) == NETCDF3_MAGIC else "h5netcdf"
     try:
-        return xr.open_dataset(path, engine=engine, decode_times=False)
+        kwargs = {"phony_dims": "sort"} if engine == "h5netcdf" else {}  # plain-HDF5 .nc files
+        return xr.open_dataset(path, engine=engine, decode_times=False, **kwargs)
     except Exception as exc:  # noqa: BLE001 -- any backend failure means "not readable"
         raise InputFormatError(f"cannot open {path.name!r} as NetCDF: {exc}") from None
 

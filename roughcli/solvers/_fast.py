@@ -96,7 +96,7 @@ import scipy.fft
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from ..errors import ParameterError
-from ..kernel import InfluenceOperator
+from ..kernel import InfluenceOperator, influence_column
 from ._common import BackendResult
 
 __all__ = ["FastBackend"]
@@ -109,29 +109,59 @@ _LOOSE = 1e-6  # inner tolerance of early PDAS steps, relative to the scale
 _COARSE_TOL = 1e-6  # tolerance of coarse levels, relative
 _COARSE_MAX_ITER = 40
 _LOOSE_STEPS = 10  # at most this many inexact set updates
+_COARSE_BLOCKS = 512  # deflation: at most this many blocks over the section
+_MIN_BLOCK = 16  # nodes per deflation block, at least
+_DEFLATE_MIN = 2048  # deflate reduced solves on grids from this many nodes on
+_DEFLATE_PATCHES = 64  # ... and only sets of at least this many patches
+_THETA = 0.99  # < 1: keeps P positive definite despite the O(1e-4) error of F
+_GAMMA = 3.0  # weight of the coarse solve (measured: 67 vs 78 CG steps for 1)
 
 
 class _Grid:
-    """One grid level: FFT product with K, FFT preconditioner, Toeplitz column."""
+    """One grid level: FFT product with K, FFT preconditioner, Toeplitz columns."""
 
     def __init__(self, operator: InfluenceOperator):
         self.operator = operator
-        self.n = operator.n
-        self.h = operator.pixel_size
+        self.n = n = operator.n
+        self.h = h = operator.pixel_size
         self.periodic = operator.boundary == "periodic"
         self.m = operator.fft_size
         self.spectrum = np.ascontiguousarray(operator.spectrum.real)
         self.column = operator.column
-        # Preconditioner: hypersingular symbol E'|k|/4 on a circulant of about n nodes
+        # Deflation blocks: s nodes each (a power of two), about _COARSE_BLOCKS of them.
+        s = _MIN_BLOCK
+        while s * _COARSE_BLOCKS < n:
+            s *= 2
+        self.block = s
+        # Preconditioner: discrete hypersingular symbol (E'/4)(2/h)|sin(kh/2)| (= E'|k|/4
+        # for kh << 1) on a circulant of mp >= n nodes, mp a multiple of the block size
         # (wrap-around only weakens a preconditioner; any positive symbol keeps it SPD).
-        self.mp = self.n if self.periodic else scipy.fft.next_fast_len(self.n, real=True)
-        k = 2.0 * math.pi * np.fft.rfftfreq(self.mp, d=self.h)
-        w = operator.contact_modulus * k / 4.0
+        # The sine form has a smooth, non-alternating kernel ~ -1/(4d^2 - 1), which the
+        # block moments of the deflation operator below need.
+        if self.periodic:
+            self.mp = n
+        else:
+            self.mp = s * scipy.fft.next_fast_len(-(-n // s), real=True)
+        k = 2.0 * math.pi * np.fft.rfftfreq(self.mp, d=h)
+        w = operator.contact_modulus / 4.0 * (2.0 / h) * np.abs(np.sin(0.5 * k * h))
         if w.size > 1:
             w[0] = w[1]  # mean mode: any positive value; the first harmonic's is natural
         else:
             w[0] = 1.0 / max(float(self.column[0]), np.finfo(float).tiny)
         self.precond_symbol = w
+        self.deflate = n >= _DEFLATE_MIN and self.mp % s == 0
+        if self.deflate:
+            self.precond_column = scipy.fft.irfft(w, n=self.mp)
+            self.k_column = self.column if self.periodic else influence_column(
+                n + 4 * s, h, operator.contact_modulus, operator.reference_length)
+
+    def k_lag(self, lag):
+        """K_ij for integer lags i - j (any sign, beyond n for the free boundary)."""
+        return self.k_column[lag % self.n] if self.periodic else self.k_column[np.abs(lag)]
+
+    def m_lag(self, lag):
+        """Entries of the preconditioner's circulant for integer lags."""
+        return self.precond_column[lag % self.mp]
 
     def matvec(self, p: np.ndarray) -> np.ndarray:
         m = self.m
@@ -235,7 +265,8 @@ class FastBackend:
         loose = True  # inexact inner solves while the set still changes a lot
         k00 = max(float(grid.column[0]), np.finfo(float).tiny)
         seen: set[bytes] = set()
-        residual = math.inf
+        residual = thr = math.inf
+        changed = None  # (added, removed) by the last set update
         for outer in range(1, max_iter + 1):
             scale = _scale(g0 if g0 is not None else -float(np.min(gap)), gap)
             if not final:
@@ -256,9 +287,12 @@ class FastBackend:
                 negative = active & (p <= -band / k00)
                 penetrating = ~active & (e < -band)
                 if not negative.any() and not penetrating.any():
+                    if not final:  # a coarse level only gives the start: good enough
+                        return np.maximum(p, 0.0), g0, True, outer, ""
                     loose = False
                     if residual <= thr and not (active & (p <= 0)).any():
                         return p, g0, True, outer, ""
+                    changed = None
                     continue
             else:
                 loose = False
@@ -267,8 +301,11 @@ class FastBackend:
                 if not negative.any() and not penetrating.any():
                     if residual <= thr:
                         return p, g0, True, outer, ""
+                    changed = None
                     continue  # right set, solve not yet accurate enough: refine
             key = np.packbits(active).tobytes()
+            if key in seen and not final:  # coarse level cycling on marginal nodes
+                return np.maximum(p, 0.0), g0, False, outer, ""
             if key in seen:  # cycle: apply only the larger half of the violations
                 viol = np.where(negative, -p * k00, 0.0)
                 viol = np.maximum(viol, np.where(penetrating, -e, 0.0))
@@ -276,6 +313,7 @@ class FastBackend:
                 negative &= big
                 penetrating &= big
             seen.add(key)
+            changed = (int(np.count_nonzero(penetrating)), int(np.count_nonzero(negative)))
             active = (active & ~negative) | penetrating
             p = np.where(active, p, 0.0)
             if not active.any():
@@ -283,8 +321,14 @@ class FastBackend:
                     active[int(np.argmin(e))] = True
                 else:
                     active = e < 0
-        message = (f"fast solver did not converge in {max_iter} iterations "
-                   f"(residual {residual:.3g} mm)")
+        updates = f"{max_iter} set update{'s' if max_iter != 1 else ''}"
+        if changed is not None:
+            message = (f"fast solver stopped after {updates}: the contact set was still "
+                       f"changing ({changed[0]} node(s) added, {changed[1]} removed in the "
+                       f"last update); raise max_iter")
+        else:
+            message = (f"fast solver stopped after {updates}: the gap on the contact set "
+                       f"was still {residual:.3g} mm, above the tolerance {thr:.3g} mm")
         return p, g0, False, max_iter, message
 
     def _reduced_solve(self, grid: _Grid, gap, g0, fh, active, p, inner_tol):
@@ -348,6 +392,104 @@ def _dense_solve(grid: _Grid, gap, g0, fh, idx):
     return p, float(g0_new)
 
 
+def _block_galerkin(lag, period, weights, s, near):
+    """Z^T T Z for a Toeplitz (or circulant, ``period``) T given by ``lag(i - j)``.
+
+    Z has one column per block of ``s`` consecutive nodes, the 0/1 ``weights`` (shape
+    (blocks, s)) of the contact nodes in it. Block pairs at most ``near`` blocks apart
+    are summed exactly (small matrix products); farther pairs by the second-order
+    Taylor expansion of T about the block centres (zeroth to second moments of the
+    weights), O(blocks^2 + n s) in all. T's entries must vary smoothly with the lag
+    away from 0, as K's logarithm and the sine-symbol kernel ~ 1/d^2 do.
+    """
+    nb = weights.shape[0]
+    b = np.arange(nb)
+    dif = b[:, None] - b[None, :]
+    if period is not None:
+        nbp = period // s
+        dif = (dif + nbp // 2) % nbp - nbp // 2
+    lags = dif * s
+    t0 = lag(lags)
+    tp, tm = lag(lags + 1), lag(lags - 1)
+    t1 = 0.5 * (tp - tm)
+    t2 = tp - 2.0 * t0 + tm
+    del tp, tm
+    c = np.arange(s) - 0.5 * (s - 1)
+    n0, n1, n2 = weights.sum(1), weights @ c, weights @ (c * c)
+    out = t0 * np.outer(n0, n0)
+    out += t1 * (np.outer(n1, n0) - np.outer(n0, n1))
+    out += 0.5 * t2 * (np.outer(n2, n0) - 2.0 * np.outer(n1, n1) + np.outer(n0, n2))
+    del t0, t1, t2
+    out[np.abs(dif) <= near] = 0.0
+    a = np.arange(s)
+    for d in range(near + 1):
+        block = lag(d * s + a[:, None] - a[None, :])  # lag between block i and i - d
+        if d == 0:
+            out[b, b] = ((weights @ block) * weights).sum(1)
+            continue
+        if period is None:
+            i, j = b[d:], b[:-d]
+        else:
+            i, j = b, (b - d) % nbp
+            keep = j < nb
+            i, j = i[keep], j[keep]
+        val = ((weights[i] @ block) * weights[j]).sum(1)
+        out[i, j] = val
+        out[j, i] = val
+    return out
+
+
+class _Deflation:
+    """Two-level correction of the preconditioner for a fragmented contact set.
+
+    Restricted to a set A of many small patches, the FFT preconditioner M is far too
+    large on pressures that are smooth across patches (the hypersingular operator sees
+    a jump at every patch edge), which leaves a tail of large eigenvalues (condition
+    number ~ 500 at 40 % contact in 1000 patches). With Z the indicator vectors of A on
+    blocks of s nodes, E = Z^T K_AA Z and F = Z^T M_AA Z, the preconditioner
+
+        P = M - M Z F^-1 Z^T M + gamma Z E^-1 Z^T
+
+    replaces M's action on the block-constant part (M-orthogonally) by the coarse solve
+    (deflation, Vollebregt 2014; a two-level additive Schwarz form that needs no extra
+    K product per step, only a second M product). E and F come from the Toeplitz
+    columns in O(blocks^2 + n s) (:func:`_block_galerkin`), never from n-sized products.
+    """
+
+    def __init__(self, grid: _Grid, idx):
+        s = grid.block
+        nb = -(-grid.n // s)
+        mask = np.zeros(nb * s)
+        mask[idx] = 1.0
+        mask = mask.reshape(nb, s)
+        full = np.flatnonzero(mask.any(1))
+        self.ok = full.size >= 2
+        if not self.ok:
+            return
+        kper = grid.n if grid.periodic else None
+        e = _block_galerkin(grid.k_lag, kper, mask, s, 1)[np.ix_(full, full)]
+        f = _block_galerkin(grid.m_lag, grid.mp, mask, s, 2)[np.ix_(full, full)]
+        try:
+            self.ce = np.asfortranarray(np.linalg.cholesky(e))
+            self.cf = np.asfortranarray(np.linalg.cholesky(f))
+        except np.linalg.LinAlgError:  # e.g. periodic full contact: E is singular
+            self.ok = False
+            return
+        self.blk = np.searchsorted(full, idx // s)
+        self.nc = full.size
+
+    def zt(self, v):
+        return np.bincount(self.blk, v, self.nc)
+
+    def apply(self, r, y, maa):
+        """P r, given y = M r (overwritten) and maa, the restricted M."""
+        c, _ = dpotrs(self.cf, self.zt(y), lower=1)
+        y -= _THETA * maa(c[self.blk])
+        c, _ = dpotrs(self.ce, self.zt(r), lower=1)
+        y += _GAMMA * c[self.blk]
+        return y
+
+
 def _pcg_solve(grid: _Grid, gap, g0, fh, idx, p0, tol_abs, maxit=None):
     """Preconditioned CG on the reduced system, K_AA applied by FFT with masking.
 
@@ -364,9 +506,17 @@ def _pcg_solve(grid: _Grid, gap, g0, fh, idx, p0, tol_abs, maxit=None):
         full[idx] = v
         return grid.matvec(full)[idx]
 
-    def maa(v):
+    def maa_plain(v):
         full[idx] = v
         return grid.precond(full)[idx]
+
+    fragmented = m > _DENSE_MAX and np.count_nonzero(np.diff(idx) > 1) >= _DEFLATE_PATCHES
+    deflation = _Deflation(grid, idx) if grid.deflate and fragmented else None
+    if deflation is not None and deflation.ok:
+        def maa(v):
+            return deflation.apply(v, maa_plain(v), maa_plain)
+    else:
+        maa = maa_plain
 
     x = p0[idx].copy()
     if fh is None:
