@@ -219,3 +219,60 @@ def test_backend_pickles_and_is_reusable():
     b = clone.solve(gap, g0=g0, load=None)
     assert a.converged and b.converged
     np.testing.assert_array_equal(a.pressure, b.pressure)
+
+
+# ------------------------------------------------------------------ deflation
+def _fragmented_case(n=8192, mean_pressure=60.0):
+    length = n * 0.8 / 701
+    op = InfluenceOperator(n, 0.8 / 701, E_PRIME, reference_length=length)
+    return op, -rough_profile(n, length, 0.45e-3, seed=1), mean_pressure * length
+
+
+def test_block_galerkin_matches_dense_coarse_operators():
+    from roughcli.solvers._fast import _block_galerkin, _Grid
+
+    op, gap, load = _fragmented_case(n=4096)
+    grid = _Grid(op)
+    rng = np.random.default_rng(0)
+    active = rng.random(op.n) < 0.4
+    idx = np.flatnonzero(active)
+    s = grid.block
+    nb = op.n // s
+    weights = active.astype(float).reshape(nb, s)
+    z = np.zeros((idx.size, nb))
+    z[np.arange(idx.size), idx // s] = 1.0
+    k_aa = op.column[np.abs(idx[:, None] - idx[None, :])]
+    exact_e = z.T @ k_aa @ z
+    approx_e = _block_galerkin(grid.k_lag, None, weights, s, 1)
+    assert np.max(np.abs(approx_e - exact_e)) <= 1e-3 * np.max(np.abs(exact_e))
+    m_aa = grid.m_lag(idx[:, None] - idx[None, :])
+    exact_f = z.T @ m_aa @ z
+    approx_f = _block_galerkin(grid.m_lag, grid.mp, weights, s, 2)
+    assert np.max(np.abs(approx_f - exact_f)) <= 1e-3 * np.max(np.abs(exact_f))
+
+
+def test_deflated_solve_on_fragmented_contact_meets_kkt():
+    import roughcli.solvers._fast as fast_mod
+
+    op, gap, load = _fragmented_case()
+    built = []
+    original = fast_mod._Deflation.__init__
+
+    def spy(self, grid, idx):
+        original(self, grid, idx)
+        built.append(self.ok)
+
+    fast_mod._Deflation.__init__ = spy
+    try:
+        sol = solve_contact(op, gap, load=load, solver="fast", tol=1e-9)
+    finally:
+        fast_mod._Deflation.__init__ = original
+    assert built and all(built)  # the deflated preconditioner was used
+    assert sol.status == CONVERGED, sol.message
+    assert 0.3 < sol.contact.mean() < 0.5 and patches(sol.contact) > 300
+    e = op.matvec(sol.pressure) + sol.g0 + gap
+    scale = interference_scale(sol.g0 + gap)
+    assert np.all(sol.pressure[~sol.contact] == 0.0)
+    assert np.max(-e) <= 1e-9 * scale
+    assert np.max(np.abs(e[sol.contact])) <= 1e-9 * scale
+    assert sol.force == pytest.approx(load, rel=1e-8)

@@ -32,14 +32,24 @@ factorised. Larger sets are solved by preconditioned conjugate gradients in whic
 applied by zero-padded FFT and masking (O(n log n) per product, never a dense K). The
 preconditioner is the hypersingular operator -- the Fourier multiplier E'|k|/4, the
 inverse of the half-space symbol 4/(E'|k|) -- applied by FFT on the full grid and then
-restricted to A. This is operator preconditioning (Steinbach & Wendland 1998): the
-single-layer (logarithmic) operator and the hypersingular operator have inverse orders,
-so the preconditioned system has a condition number that grows only logarithmically
-with the mesh, instead of linearly. Measured against plain CG it cuts the iteration
-count 6-fold on sets of a few large patches (4096 nodes: 114 -> 19) but only 2-fold on
-sets made of thousands of patches of a few nodes (there the self-compliance of a tiny
-patch, ~ h ln(l/h), and the hypersingular diagonal disagree by the log factor; the
-FFT-based preconditioner of Vollebregt 2014 follows the same idea, with deflation). The
+restricted to A; its discrete form (E'/4)(2/h)|sin(kh/2)| has a smooth kernel ~ -1/(4d^2-1).
+This is operator preconditioning (Steinbach & Wendland 1998): the single-layer
+(logarithmic) operator and the hypersingular operator have inverse orders. It cuts the
+CG steps 6-fold on sets of a few large patches (4096 nodes: 114 -> 19), but restricted to
+a set of thousands of patches a few nodes wide it is far too large on pressures that are
+smooth across patches (the hypersingular operator sees a jump at every patch edge):
+condition number ~ 500 (N = 8192, 40 % contact). Such fragmented sets (>= 64 patches, on
+grids of >= 2048 nodes) get a *deflation* correction (Vollebregt 2014): with Z the
+indicators of A on blocks of s nodes (at most 512 blocks), E = Z^T K_AA Z and
+F = Z^T M_AA Z, the preconditioner P = M - 0.99 M Z F^-1 Z^T M + 3 Z E^-1 Z^T takes the
+block-constant part away from M and gives it to a coarse Cholesky solve. E and F are
+built from the Toeplitz columns (exact sums for neighbouring blocks, a second-order
+moment expansion for far ones: O(blocks^2 + n s), no n-sized products; F's error ~1e-5,
+hence the 0.99 that keeps P positive definite). Measured condition number 505 -> 8
+(N = 8192); CG steps for the final N = 131072 flat set (80 146 nodes, 11 322 patches,
+tolerance 1e-10): 351 -> 67, at 1.3 times the cost per step (one more M product).
+Block-Jacobi on the patches (dense inverse per patch) and an additive coarse term
+without the M-projection were measured and do not help (kappa 622 and ~500). The
 load equation is kept exactly by projected PCG (Gould, Hribar & Nocedal 2001) with the
 preconditioner-weighted projection onto sum(p_A) = F/h; g0 is the multiplier, i.e. the
 M-weighted mean of the residual. Early PDAS steps use a loose inner tolerance (only
@@ -56,13 +66,21 @@ Coarse levels are solved loosely; only the finest level's answer is ever returne
 Exactness and honesty: the answer returned has p = 0 exactly off the set, p > 0 on it,
 and is claimed converged only if the final set is stable and the fresh gap meets
 |e_A| <= tol * scale and max(-e, 0) <= tol * scale (the common check repeats this).
-Otherwise ``converged=False`` with the iteration count and the residual.
+Otherwise ``converged=False`` with a message that names what was not met: the contact
+set still changing (nodes added/removed by the last update) or the gap above tolerance.
 
 Complexity: O(n log n) per CG step and per set update, memory O(n) (plus O(|A|^2) for
-the direct path on small sets). The number of set updates is small and nearly
-independent of n thanks to the coarse-to-fine start; CG steps per reduced solve are ~20
-for compact contact and 100 to 250 for contact spread over the whole section in
-thousands of patches (benchmarks/bench_solvers.py prints both cases).
+the direct path on small sets, 3 x 512^2 doubles for deflation). The number of set
+updates is small and nearly independent of n thanks to the coarse-to-fine start; CG
+steps per reduced solve are ~20 for compact contact and 40 to 70 (deflated) for contact
+spread over the whole section in thousands of patches. Measured (benchmarks/
+bench_solvers.py, flat N = 131072, 61 % contact, on the shared 2-core machine under
+load, same conditions before/after): 49 s -> 12 to 17 s; matrix products 550 K, 1026 M
+(previously 41 reduced solves of 100-350 steps). The deflation set-up (two 512-block
+Galerkin matrices and Choleskys per reduced solve) is 0.04 s alone but 0.15-0.3 s under
+load, about a third of the total; coarse levels stop as soon as their set has no
+violation beyond the loose band (they only give a start; before, the 65536 level
+could cycle on one marginal node for its 40 updates).
 
 Boundaries: ``free`` (the main case) under displacement and load control. ``periodic``
 under load control only: the periodic symbol has no mean mode (a uniform pressure does
