@@ -14,7 +14,8 @@ from pathlib import Path
 
 from .errors import OutputError
 
-__all__ = ["NETCDF_ENGINE", "check_output_path", "write_netcdf", "default_output_path"]
+__all__ = ["NETCDF_ENGINE", "check_target", "check_output_path", "atomic_write", "write_netcdf",
+           "default_output_path"]
 
 # h5netcdf: NetCDF-4/HDF5 through h5py, no netCDF-C library needed.
 NETCDF_ENGINE = "h5netcdf"
@@ -25,16 +26,11 @@ def default_output_path(input_path) -> Path:
     return Path.cwd() / f"{Path(input_path).stem}.contact.nc"
 
 
-def check_output_path(path, overwrite: bool) -> Path:
-    """Refuse an output path before any work starts: stdout, existing file, bad folder."""
-    if str(path) == "-":
-        raise OutputError(
-            "-o - is not supported: NetCDF is binary; give a file path and use "
-            "--summary json|csv for output on stdout"
-        )
+def check_target(path, overwrite: bool, *, what: str = "a file path ending in .nc") -> Path:
+    """Refuse a target before any work starts: a folder, an existing file, a bad folder."""
     path = Path(path)
     if path.is_dir():
-        raise OutputError(f"output {str(path)!r} is a folder: give a file path ending in .nc")
+        raise OutputError(f"output {str(path)!r} is a folder: give {what}")
     if path.exists() and not overwrite:
         raise OutputError(f"output {str(path)!r} exists: pass --overwrite to replace it")
     parent = path.parent if str(path.parent) else Path(".")
@@ -45,25 +41,32 @@ def check_output_path(path, overwrite: bool) -> Path:
     return path
 
 
-def _encoding(ds, compress: bool):
-    if not compress:
-        return None
-    enc = {}
-    for name, var in ds.data_vars.items():
-        if var.dtype.kind in "fiu":
-            enc[name] = {"compression": "gzip", "compression_opts": 4}
-    return enc
+def check_output_path(path, overwrite: bool) -> Path:
+    """Refuse a NetCDF output path before any work starts (stdout included)."""
+    if str(path) == "-":
+        raise OutputError(
+            "-o - is not supported: NetCDF is binary; give a file path and use "
+            "--summary json|csv for output on stdout"
+        )
+    return check_target(path, overwrite)
 
 
-def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False) -> Path:
-    """Write ``ds`` to ``path`` atomically (temporary file + rename)."""
-    path = check_output_path(path, overwrite)
+def atomic_write(path, write, *, overwrite: bool = False) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it into place.
+
+    Nothing is left behind on any failure (disk full, Ctrl-C); an existing file is replaced
+    only with ``overwrite``. The result gets the permissions of an ordinary new file.
+    """
+    path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
+    except OSError as exc:
+        raise OutputError(f"cannot write in {str(parent)!r}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine=NETCDF_ENGINE, encoding=_encoding(ds, compress))
-        if path.exists() and not overwrite:  # appeared while we were solving
+        write(tmp)
+        if path.exists() and not overwrite:  # appeared while we were working
             raise OutputError(f"output {str(path)!r} exists: pass --overwrite to replace it")
         umask = os.umask(0)
         os.umask(umask)
@@ -85,3 +88,22 @@ def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False) -
             os.unlink(tmp)
         raise
     return path
+
+
+def _encoding(ds, compress: bool):
+    if not compress:
+        return None
+    enc = {}
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind in "fiu":
+            enc[name] = {"compression": "gzip", "compression_opts": 4}
+    return enc
+
+
+def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False) -> Path:
+    """Write ``ds`` to ``path`` atomically (temporary file + rename)."""
+    path = check_output_path(path, overwrite)
+    encoding = _encoding(ds, compress)
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine=NETCDF_ENGINE,
+                                                       encoding=encoding),
+                        overwrite=overwrite)

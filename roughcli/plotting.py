@@ -23,17 +23,15 @@ peaks of 6e-4 mm and 2e-5 mm). The rule is applied to the section being drawn.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import math
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InputFileError, InputFormatError, OutputError, ParameterError, SectionError
+from .output import atomic_write, check_target
 
 __all__ = [
     "FIELD_VARIABLES",
@@ -567,18 +565,10 @@ def check_figure_path(path, overwrite: bool = False) -> tuple[Path, str]:
                           ".png, .pdf or .svg")
     path = Path(path)
     fmt = FIGURE_FORMATS.get(path.suffix.lower())
-    if path.is_dir():
-        raise OutputError(f"output {str(path)!r} is a folder: give a file path")
-    if fmt is None:
+    if fmt is None and not path.is_dir():
         raise OutputError(f"output {str(path)!r}: unknown figure type "
                           f"{path.suffix or '(no extension)'!r}; use .png, .pdf or .svg")
-    if path.exists() and not overwrite:
-        raise OutputError(f"output {str(path)!r} exists: pass --overwrite to replace it")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"output folder {str(parent)!r} does not exist: create it first")
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"output folder {str(parent)!r} is not writable")
+    check_target(path, overwrite, what="a file path")
     return path, fmt
 
 
@@ -597,34 +587,10 @@ def save_figure(fig, path, *, dpi: float = 150, overwrite: bool = False) -> Path
     if not (math.isfinite(dpi) and 10 <= dpi <= 1200):
         raise ParameterError(f"--dpi must be between 10 and 1200, got {dpi!r}")
     path, fmt = check_figure_path(path, overwrite)
-    parent = path.parent if str(path.parent) else Path(".")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     if not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=parent)
-    except OSError as exc:
-        raise OutputError(f"cannot write in {str(parent)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt, dpi=dpi)
-        if path.exists() and not overwrite:
-            raise OutputError(f"output {str(path)!r} exists: pass --overwrite to replace it")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a figure is for sharing
-        os.replace(tmp, path)
-    except OutputError:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi),
+                        overwrite=overwrite)
+

@@ -20,6 +20,7 @@ from ._app import (
     guarded,
     stderr_console,
 )
+from ._options import build_run_config, problem_flags, progress_callback
 from .solve import BoundaryChoice, LevelChoice, SolverChoice, _g0
 
 __all__ = ["batch", "batch_table"]
@@ -29,27 +30,6 @@ _TABLE_ROWS = 30  # files listed in the table; the rest are counted
 
 def _on_sigterm(signum, frame):
     raise Terminated()
-
-
-def _build_config(config, flags, sections, every, all_sections):
-    """Defaults < config file < flags; section flags replace the config's choice entirely.
-
-    The same rules as ``solve`` (a copy of its nested ``_build``).
-    """
-    from ..config import build_config
-    from ..sections import parse_positions
-
-    section_flags = sum([sections is not None, every is not None, all_sections])
-    extra = {}
-    if section_flags:
-        extra = dict(sections__positions=list(parse_positions(sections)) if sections else None,
-                     sections__every=every, sections__all=all_sections or None)
-    cfg = build_config(config, **flags, **extra)
-    if section_flags:
-        cfg = cfg.with_values(
-            sections__positions=parse_positions(sections) if sections else None,
-            sections__every=every, sections__all=all_sections)
-    return cfg
 
 
 @app.command()
@@ -99,21 +79,16 @@ def batch(
         fail("give only one of --resume (add to the output) and --overwrite (start it anew)")
     if workers is not None and workers < 1:
         fail(f"--workers = {workers} must be at least 1")
-    flags = dict(
-        body1__modulus=modulus1, body1__poisson=poisson1, body1__radius=radius1,
-        body2__modulus=modulus2, body2__poisson=poisson2, body2__radius=radius2,
-        loading__g0=_g0(g0), loading__load=load, loading__reference_length=reference_length,
-        loading__boundary=boundary.value if boundary else None,
-        solver__name=solver.value if solver else None, solver__tol=tol,
-        solver__max_iter=max_iter, solver__workers=workers,
-        input__pixel_size=pixel_size, input__height_unit=height_unit,
-        input__level=level.value if level else None, input__dataset=dataset,
-        output__fields=fields, output__compress=compress,
-    )
+    flags = problem_flags(
+        g0=_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
+        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
+        poisson2=poisson2, radius2=radius2, solver=solver, tol=tol, max_iter=max_iter,
+        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
+        dataset=dataset, fields=fields, compress=compress)
     from ..batch import expand_inputs, require_dask, run_batch
     from ..output import check_output_path, write_netcdf
 
-    cfg = guarded(debug, _build_config, config, flags, sections, every, all_sections)
+    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
     paths = guarded(debug, expand_inputs, inputs)
     guarded(debug, check_output_path, output, overwrite or resume)
     if dask is not None:
@@ -123,30 +98,13 @@ def batch(
     console = stderr_console()
     done = [0]
     total = len(paths)
-    show_progress = not quiet and sys.stderr.isatty()
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     kwargs = dict(executor=executor, workers=workers, resume_from=output if resume else None,
                   command_line=command_line)
     compress_out = bool(cfg["output.compress"])
     try:
-        if show_progress:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-            with Progress("[progress.description]{task.description}", BarColumn(),
-                          MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                          transient=True) as progress:
-                task = progress.add_task("files", total=total)
-
-                def tick(i, n, rec):
-                    done[0] = i
-                    progress.update(task, completed=i)
-
-                ds = guarded(debug, run_batch, paths, cfg, on_file_done=tick, **kwargs)
-        else:
-            def count(i, n, rec):
-                done[0] = i
-
-            ds = guarded(debug, run_batch, paths, cfg, on_file_done=count, **kwargs)
+        with progress_callback(console, "files", total, quiet, done) as callback:
+            ds = guarded(debug, run_batch, paths, cfg, on_file_done=callback, **kwargs)
         written = guarded(debug, write_netcdf, ds, output, overwrite=True, compress=compress_out)
     except (KeyboardInterrupt, Terminated) as exc:
         code = EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_TERMINATED

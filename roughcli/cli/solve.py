@@ -23,6 +23,7 @@ from ._app import (
     guarded,
     stderr_console,
 )
+from ._options import build_run_config, problem_flags, progress_callback
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
 
@@ -113,42 +114,20 @@ def solve(
 ):
     """Solve the contact problem on chosen y-sections of a height map; write NetCDF."""
     signal.signal(signal.SIGTERM, _on_sigterm)
-    from ..sections import parse_positions
-
-    flags = dict(
-        body1__modulus=modulus1, body1__poisson=poisson1, body1__radius=radius1,
-        body2__modulus=modulus2, body2__poisson=poisson2, body2__radius=radius2,
-        loading__g0=_g0(g0), loading__load=load, loading__reference_length=reference_length,
-        loading__boundary=boundary.value if boundary else None,
-        solver__name=solver.value if solver else None, solver__tol=tol,
-        solver__max_iter=max_iter, solver__workers=workers,
-        input__pixel_size=pixel_size, input__height_unit=height_unit,
-        input__level=level.value if level else None, input__dataset=dataset,
-        input__missing=missing.value if missing else None, input__max_gap=max_gap,
-        input__resample=resample, input__length_unit=length_unit,
-        output__fields=fields, output__compress=compress,
-    )
+    flags = problem_flags(
+        g0=_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
+        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
+        poisson2=poisson2, radius2=radius2, solver=solver, tol=tol, max_iter=max_iter,
+        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
+        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
+        length_unit=length_unit, fields=fields, compress=compress)
     if g0 is not None and load is not None:
         fail("give only one of --g0 (mm) and --load (N/mm)")
     section_flags = sum([sections is not None, every is not None, all_sections])
     if section_flags > 1:
         fail("give only one of --sections, --every and --all-sections")
 
-    def _build():
-        from ..config import build_config
-
-        extra = {}
-        if section_flags:
-            extra = dict(sections__positions=list(parse_positions(sections)) if sections else None,
-                         sections__every=every, sections__all=all_sections or None)
-        cfg = build_config(config, **flags, **extra)
-        if section_flags:  # flags replace the config's choice of sections entirely
-            cfg = cfg.with_values(
-                sections__positions=parse_positions(sections) if sections else None,
-                sections__every=every, sections__all=all_sections)
-        return cfg
-
-    cfg = guarded(debug, _build)
+    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
     from ..config import plausibility_warnings
 
     for message in plausibility_warnings(cfg):
@@ -181,28 +160,10 @@ def solve(
     console = stderr_console()
     done = [0]
     total = len(prep.rows)
-    show_progress = not quiet and sys.stderr.isatty()
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
-        if show_progress:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-            with Progress("[progress.description]{task.description}", BarColumn(),
-                          MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                          transient=True) as progress:
-                task = progress.add_task("solving sections", total=total)
-
-                def tick(i, n, res):
-                    done[0] = i
-                    progress.update(task, completed=i)
-
-                result = guarded(debug, run, input, cfg, on_section_done=tick,
-                                 command_line=command_line, prepared=prep)
-        else:
-            def count(i, n, res):
-                done[0] = i
-
-            result = guarded(debug, run, input, cfg, on_section_done=count,
+        with progress_callback(console, "solving sections", total, quiet, done) as callback:
+            result = guarded(debug, run, input, cfg, on_section_done=callback,
                              command_line=command_line, prepared=prep)
         written = guarded(debug, write_netcdf, result.dataset, out_path, overwrite=overwrite,
                           compress=bool(cfg["output.compress"]))
