@@ -75,12 +75,21 @@ updates is small and nearly independent of n thanks to the coarse-to-fine start;
 steps per reduced solve are ~20 for compact contact and 40 to 70 (deflated) for contact
 spread over the whole section in thousands of patches. Measured (benchmarks/
 bench_solvers.py, flat N = 131072, 61 % contact, on the shared 2-core machine under
-load, same conditions before/after): 49 s -> 12 to 17 s; matrix products 550 K, 1026 M
+load, same conditions before/after): 49 s -> 12 to 17 s in the instrumented runs, 6.1 s
+in the full benchmark run (16.2 s before), 8.5 s with OPENBLAS_NUM_THREADS=1; matrix products 550 K, 1026 M
 (previously 41 reduced solves of 100-350 steps). The deflation set-up (two 512-block
 Galerkin matrices and Choleskys per reduced solve) is 0.04 s alone but 0.15-0.3 s under
 load, about a third of the total; coarse levels stop as soon as their set has no
 violation beyond the loose band (they only give a start; before, the 65536 level
 could cycle on one marginal node for its 40 updates).
+
+BLAS threads: the dense paths (Cholesky of small K_AA, the deflation matrices) go
+through OpenBLAS, whose worker threads spin-wait; on the shared, oversubscribed machine
+that turns millisecond factorisations into 0.1-0.5 s ones. Measured for periodic
+Westergaard load control (w = 0.1 mm, D = 1e-3 and 1e-5 mm, 5-95 % contact): N = 1000
+and 4096 take 0.6-4.3 s with default threads, 0.00-0.03 s with OPENBLAS_NUM_THREADS=1
+(same set updates, same answers); that is the "5-11 s" periodic report. Run sections
+with one BLAS thread per process (parallelism comes from the section pool).
 
 Boundaries: ``free`` (the main case) under displacement and load control. ``periodic``
 under load control only: the periodic symbol has no mean mode (a uniform pressure does
