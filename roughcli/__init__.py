@@ -2,17 +2,15 @@
 
 Plane-strain elastic half-space, discretised into a linear complementarity problem and
 solved as a quadratic programme (Quintana Castillo, Luersen, Profito), with the
-corrections of the project's SPEC.
+corrections of the project's SPEC (docs/SPEC.md).
+
+The names below are imported on first use, so that ``import roughcli.cli`` can set up the
+process (BLAS threads) before numpy loads.
 """
 
+from importlib import import_module
+
 from ._version import __version__
-from .config import RunConfig, build_config
-from .errors import RoughContactError
-from .heightmap import HeightMap
-from .kernel import InfluenceOperator, contact_modulus
-from .pipeline import prepare, run
-from .readers import ReadOptions, read_heightmap
-from .solvers import make_solver, solve_contact
 
 __all__ = [
     "__version__",
@@ -29,3 +27,26 @@ __all__ = [
     "make_solver",
     "solve_contact",
 ]
+
+_WHERE = {
+    "RunConfig": ".config",
+    "build_config": ".config",
+    "RoughContactError": ".errors",
+    "HeightMap": ".heightmap",
+    "InfluenceOperator": ".kernel",
+    "contact_modulus": ".kernel",
+    "prepare": ".pipeline",
+    "run": ".pipeline",
+    "ReadOptions": ".readers",
+    "read_heightmap": ".readers",
+    "make_solver": ".solvers",
+    "solve_contact": ".solvers",
+}
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        value = getattr(import_module(_WHERE[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'roughcli' has no attribute {name!r}")

@@ -7,8 +7,16 @@ Each command lives in its own module and registers itself on ``app``; rich is us
 in this package.
 """
 
+import os
+
+# One BLAS thread per process: sections are parallel over processes (--workers), and
+# OpenBLAS threads that spin-wait on a busy 2-core machine cost more than they give
+# (measured: 0.6-4 s vs 0.03 s for one periodic section). Only where the user set nothing.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 from . import batch, info, plot, solve, summary, verify  # noqa: E402,F401  (register the commands)
-from ._app import (
+from ._app import (  # noqa: E402
     EXIT_BAD_INPUT,
     EXIT_FAILED_SECTIONS,
     EXIT_INTERRUPTED,
