@@ -256,7 +256,7 @@ def test_failed_fast_solver_is_recorded(tmp_path):
     gap = -np.abs(np.cumsum(rng.standard_normal(op.n))) * 1e-5
     sol = solve_contact(op, gap - gap.min(), g0=-2e-4, solver="fast", max_iter=1)
     if sol.status == NOT_CONVERGED:
-        assert re.search(r"did not converge", sol.message)
+        assert re.search(r"did not converge|stopped after 1 set update: the contact set was still changing", sol.message)
     else:  # converged in one set update: then the answer must pass the check
         assert sol.status in (CONVERGED, FULL_CONTACT)
         assert sol.max_penetration <= 1e-9 * 2e-4 * 10

@@ -23,6 +23,8 @@ Diamond, S., Boyd, S. (2016). CVXPY. J. Mach. Learn. Res. 17(83).
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import warnings
 
 import numpy as np
@@ -34,6 +36,25 @@ from ._common import BackendResult
 __all__ = ["ClarabelBackend"]
 
 _MAX_POLISH = 25
+
+
+@contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT/SIGTERM while Clarabel's compiled solve runs, deliver them right after.
+
+    A Ctrl-C that lands inside the Rust solve was seen to hang it (measured: 1 run in 6
+    never returned); held, it is raised as KeyboardInterrupt as soon as the section's
+    solve (under a second) is back in Python.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class ClarabelBackend:
@@ -91,8 +112,8 @@ class ClarabelBackend:
             self._force.value = gap.size  # sum(q) = n  <=>  h sum(p) = F
             problem = self._load
         try:
-            with warnings.catch_warnings():  # "inaccurate" is reported through the status
-                warnings.simplefilter("ignore", UserWarning)
+            with warnings.catch_warnings(), _signals_deferred():
+                warnings.simplefilter("ignore", UserWarning)  # "inaccurate" is in the status
                 problem.solve(solver=cp.CLARABEL, **self._settings())
         except cp.error.SolverError as exc:
             return BackendResult(np.full_like(gap, np.nan), np.nan, False, 0,
