@@ -276,3 +276,38 @@ def test_deflated_solve_on_fragmented_contact_meets_kkt():
     assert np.max(-e) <= 1e-9 * scale
     assert np.max(np.abs(e[sol.contact])) <= 1e-9 * scale
     assert sol.force == pytest.approx(load, rel=1e-8)
+
+
+def test_staged_tightening_gives_the_one_jump_answer(monkeypatch):
+    """Loose stages tighten geometrically (1e-5 -> 1e-7 -> 1e-9 -> 0.3 tol on the finest
+    grid) instead of jumping from the loose tolerance to the final one; same exact answer."""
+    import roughcli.solvers._fast as fast_mod
+
+    op, gap, load = _fragmented_case()
+    tols = []
+    original = fast_mod._pcg_solve
+
+    def spy(grid, gap_, g0, fh, idx, p0, tol_abs, maxit=None):
+        if grid.n == op.n:
+            tols.append(tol_abs / interference_scale(g0 + gap_))
+        return original(grid, gap_, g0, fh, idx, p0, tol_abs, maxit)
+
+    monkeypatch.setattr(fast_mod, "_pcg_solve", spy)
+    staged = solve_contact(op, gap, load=load, solver="fast", tol=1e-9)
+    stages = sorted({float(f"{t:.3g}") for t in tols}, reverse=True)
+    first, last = fast_mod._LOOSE, fast_mod._FINAL * 1e-9
+    assert stages[0] == pytest.approx(first, rel=1e-3)
+    assert stages[-1] == pytest.approx(last, rel=1e-3)
+    assert any(last * 1.01 < t < first * 0.99 for t in stages)  # an intermediate stage
+    assert all(a >= b * (1 - 1e-6) for a, b in zip(tols, tols[1:]))  # never loosens
+    monkeypatch.setattr(fast_mod, "_TIGHTEN", 1e-12)  # one jump to the final tolerance
+    jump = solve_contact(op, gap, load=load, solver="fast", tol=1e-9)
+    for sol in (staged, jump):
+        assert sol.status == CONVERGED, sol.message
+        e = op.matvec(sol.pressure) + sol.g0 + gap
+        scale = interference_scale(sol.g0 + gap)
+        assert np.all(sol.pressure[~sol.contact] == 0.0)
+        assert np.max(-e) <= 1e-9 * scale
+        assert np.max(np.abs(e[sol.contact])) <= 1e-9 * scale
+    assert_sets_agree(staged.contact, jump.contact)
+    assert staged.force == pytest.approx(jump.force, rel=1e-9)

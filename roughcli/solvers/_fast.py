@@ -53,15 +53,28 @@ without the M-projection were measured and do not help (kappa 622 and ~500). The
 load equation is kept exactly by projected PCG (Gould, Hribar & Nocedal 2001) with the
 preconditioner-weighted projection onto sum(p_A) = F/h; g0 is the multiplier, i.e. the
 M-weighted mean of the residual. Early PDAS steps use a loose inner tolerance (only
-signs matter), the final one the user's ``tol``; every acceptance test uses a freshly
-computed gap e = K p + g (one FFT product), not the CG recurrence.
+signs matter: 1e-6 of the scale, acting only on violations beyond 10 times it); when no
+such violation is left, or at most 0.1 % of the set changes, the tolerance tightens
+100-fold per stage (1e-6, 1e-8, ..., down to 0.3 ``tol``), so the marginal nodes near
+patch edges are decided stage by stage by warm-started solves of moderate accuracy
+instead of by solves at the final tolerance (N = 131072 flat, tol 1e-9: fine-level set
+updates 12 -> 8, CG steps 281 -> 208; the former jump from 1e-6 to 0.1 tol added 2600
+nodes after the first tight solve and needed four solves of 33-55 steps at 0.1 tol).
+Measured and not kept: tightening 10-fold per stage (229 steps); a loose start of 1e-5
+(198 steps here, but more set updates for N = 32768 flat and 131072 curved); a local
+warm start -e_i/K_ii on the added nodes (no change); 1024 deflation blocks (187 fine
+steps, but slower coarse levels).
+Every acceptance test uses a freshly computed gap e = K p + g (one FFT product), not
+the CG recurrence; the final 0.3 tol leaves the fresh check a margin (a fresh gap
+above tol only triggers another solve on the same set).
 
 *Coarse-to-fine start.* For large sections (and for every load-controlled section,
 which needs a first guess of g0), the problem is first solved on the grid of every
 second node (spacing 2h, recursively down to <= 256 nodes); the coarse pressure, linearly
 interpolated, gives the fine grid's initial contact set and warm start. The fine PDAS
 then only corrects the set near the edges of contact patches (typically 2 to 6 updates).
-Coarse levels are solved loosely; only the finest level's answer is ever returned.
+Coarse levels are solved loosely and stop once at most 0.1 % of their set would change;
+only the finest level's answer is ever returned.
 
 Exactness and honesty: the answer returned has p = 0 exactly off the set, p > 0 on it,
 and is claimed converged only if the final set is stable and the fresh gap meets
@@ -77,7 +90,11 @@ spread over the whole section in thousands of patches. Measured (benchmarks/
 bench_solvers.py, flat N = 131072, 61 % contact, on the shared 2-core machine under
 load, same conditions before/after): 49 s -> 12 to 17 s in the instrumented runs, 6.1 s
 in the full benchmark run (16.2 s before), 8.5 s with OPENBLAS_NUM_THREADS=1; matrix products 550 K, 1026 M
-(previously 41 reduced solves of 100-350 steps). The deflation set-up (two 512-block
+(previously 41 reduced solves of 100-350 steps). Staged tightening (above): 5.41 s ->
+4.03 s in the full benchmark (12 -> 8 set updates); instrumented, same load: 8.1 s ->
+5.6 s, 4.8 s with OPENBLAS_NUM_THREADS=1. About 70 % of the time is FFTs (a K product
+on the 2n grid ~5 ms, an M product ~1.5 ms), 12 % the deflation set-ups, 20 % the
+coarse levels. The deflation set-up (two 512-block
 Galerkin matrices and Choleskys per reduced solve) is 0.04 s alone but 0.15-0.3 s under
 load, about a third of the total; coarse levels stop as soon as their set has no
 violation beyond the loose band (they only give a start; before, the 65536 level
@@ -135,7 +152,10 @@ _MULTILEVEL_MIN = 512  # displacement control: coarse-to-fine start from this n 
 _LOOSE = 1e-6  # inner tolerance of early PDAS steps, relative to the scale
 _COARSE_TOL = 1e-6  # tolerance of coarse levels, relative
 _COARSE_MAX_ITER = 40
-_LOOSE_STEPS = 10  # at most this many inexact set updates
+_LOOSE_STEPS = 10  # at most this many inexact set updates per tolerance stage
+_FEW = 1e-3  # a loose stage ends when at most this fraction of the set changes
+_FINAL = 0.3  # inner tolerance of the last stage, relative to tol
+_TIGHTEN = 0.01  # factor between the inner tolerances of successive loose stages
 _COARSE_BLOCKS = 512  # deflation: at most this many blocks over the section
 _MIN_BLOCK = 16  # nodes per deflation block, at least
 _DEFLATE_MIN = 2048  # deflate reduced solves on grids from this many nodes on
@@ -290,37 +310,48 @@ class FastBackend:
         if not load and not active.any():
             active = (g0 + gap) < 0
         loose = True  # inexact inner solves while the set still changes a lot
+        # Relative inner tolerance: coarse levels tol; the finest level starts at _LOOSE
+        # and tightens geometrically (stage by stage) to 0.1 tol.
+        rel = tol if not final else max(_FINAL * tol, _LOOSE)
+        stage_steps = 0  # set updates in the current loose stage
         k00 = max(float(grid.column[0]), np.finfo(float).tiny)
         seen: set[bytes] = set()
         residual = thr = math.inf
         changed = None  # (added, removed) by the last set update
         for outer in range(1, max_iter + 1):
             scale = _scale(g0 if g0 is not None else -float(np.min(gap)), gap)
-            if not final:
-                inner_tol = tol * scale
-            elif loose:
-                inner_tol = max(0.1 * tol, _LOOSE) * scale
-            else:
-                inner_tol = 0.1 * tol * scale
+            inner_tol = (rel if loose or not final else _FINAL * tol) * scale
             p, g0 = self._reduced_solve(grid, gap, g0, fh, active, p, inner_tol)
             e = grid.matvec(p) + g0 + gap  # fresh gap, not the CG recurrence
             thr = tol * _scale(g0, gap)
             residual = max(float(np.max(np.abs(e[active]))) if active.any() else 0.0,
                            float(max(0.0, np.max(-e))))
-            if loose and outer <= _LOOSE_STEPS:
+            if loose and stage_steps < _LOOSE_STEPS:
                 # Inexact solve: act only on violations larger than its accuracy; when
-                # only marginal nodes are left, re-solve accurately and decide them.
+                # only marginal nodes are left, tighten the solve (by _TIGHTEN, down to
+                # 0.1 tol) and decide the next band of them.
                 band = 10.0 * inner_tol
                 negative = active & (p <= -band / k00)
                 penetrating = ~active & (e < -band)
                 if not negative.any() and not penetrating.any():
                     if not final:  # a coarse level only gives the start: good enough
                         return np.maximum(p, 0.0), g0, True, outer, ""
-                    loose = False
                     if residual <= thr and not (active & (p <= 0)).any():
                         return p, g0, True, outer, ""
+                    rel = max(rel * _TIGHTEN, _FINAL * tol)
+                    loose = rel > _FINAL * tol
+                    stage_steps = 0
                     changed = None
                     continue
+                stage_steps += 1
+                few = (np.count_nonzero(negative) + np.count_nonzero(penetrating)
+                       <= _FEW * np.count_nonzero(active))
+                if few and not final:  # the fine level decides these few nodes anyway
+                    return np.maximum(p, 0.0), g0, True, outer, ""
+                if few:  # apply them and tighten at once (saves a solve per stage)
+                    rel = max(rel * _TIGHTEN, _FINAL * tol)
+                    loose = rel > _FINAL * tol
+                    stage_steps = 0
             else:
                 loose = False
                 negative = active & (p <= 0)
