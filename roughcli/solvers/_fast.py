@@ -154,6 +154,7 @@ _COARSE_TOL = 1e-6  # tolerance of coarse levels, relative
 _COARSE_MAX_ITER = 40
 _LOOSE_STEPS = 10  # at most this many inexact set updates per tolerance stage
 _FEW = 1e-3  # a loose stage ends when at most this fraction of the set changes
+_COARSE_FEW = 3e-2  # a coarse level stops when at most this fraction would change
 _FINAL = 0.3  # inner tolerance of the last stage, relative to tol
 _TIGHTEN = 0.01  # factor between the inner tolerances of successive loose stages
 _COARSE_BLOCKS = 512  # deflation: at most this many blocks over the section
@@ -345,7 +346,7 @@ class FastBackend:
                     continue
                 stage_steps += 1
                 few = (np.count_nonzero(negative) + np.count_nonzero(penetrating)
-                       <= _FEW * np.count_nonzero(active))
+                       <= (_FEW if final else _COARSE_FEW) * np.count_nonzero(active))
                 if few and not final:  # the fine level decides these few nodes anyway
                     return np.maximum(p, 0.0), g0, True, outer, ""
                 if few:  # apply them and tighten at once (saves a solve per stage)
