@@ -73,8 +73,9 @@ which needs a first guess of g0), the problem is first solved on the grid of eve
 second node (spacing 2h, recursively down to <= 256 nodes); the coarse pressure, linearly
 interpolated, gives the fine grid's initial contact set and warm start. The fine PDAS
 then only corrects the set near the edges of contact patches (typically 2 to 6 updates).
-Coarse levels are solved loosely and stop once at most 0.1 % of their set would change;
-only the finest level's answer is ever returned.
+Coarse levels are solved loosely and stop once at most 3 % of their set would change
+(N = 131072 flat: FFT work -6 %, same fine-level updates as with 0.1 %); only the
+finest level's answer is ever returned.
 
 Exactness and honesty: the answer returned has p = 0 exactly off the set, p > 0 on it,
 and is claimed converged only if the final set is stable and the fresh gap meets
@@ -91,8 +92,9 @@ bench_solvers.py, flat N = 131072, 61 % contact, on the shared 2-core machine un
 load, same conditions before/after): 49 s -> 12 to 17 s in the instrumented runs, 6.1 s
 in the full benchmark run (16.2 s before), 8.5 s with OPENBLAS_NUM_THREADS=1; matrix products 550 K, 1026 M
 (previously 41 reduced solves of 100-350 steps). Staged tightening (above): 5.41 s ->
-4.03 s in the full benchmark (12 -> 8 set updates); instrumented, same load: 8.1 s ->
-5.6 s, 4.8 s with OPENBLAS_NUM_THREADS=1. About 70 % of the time is FFTs (a K product
+4.03 s in the full benchmark (12 -> 8 set updates; before the 3 % coarse stop and the
+final 0.3 tol); instrumented, same load: 8.1 s -> 5.0-5.6 s, 4.2 s with
+OPENBLAS_NUM_THREADS=1. About 70 % of the time is FFTs (a K product
 on the 2n grid ~5 ms, an M product ~1.5 ms), 12 % the deflation set-ups, 20 % the
 coarse levels. The deflation set-up (two 512-block
 Galerkin matrices and Choleskys per reduced solve) is 0.04 s alone but 0.15-0.3 s under
