@@ -5,7 +5,9 @@
 
 Each row runs the installed ``roughcontact solve sample_data/liner.h5 --all-sections``
 (or ``--every K``) in a fresh process, as a user pays it: interpreter start, imports,
-reading, levelling, solving, writing. The median of ``--repeat`` runs is printed.
+reading, levelling, solving, writing; the "in-process" row calls the library
+(``roughcli.run`` + ``write_netcdf``) with the imports already done. The median of
+``--repeat`` runs is printed.
 """
 
 from __future__ import annotations
@@ -44,6 +46,23 @@ def timed(args, repeat):
     return statistics.median(times)
 
 
+def in_process(repeat):
+    """read + level + solve + write of all 702 sections in this process (imports excluded)."""
+    from roughcli import build_config, run
+    from roughcli.output import write_netcdf
+
+    cfg = build_config(CONFIG, sections__all=True).with_values(sections__positions=None,
+                                                               solver__workers=1)
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            start = time.perf_counter()
+            result = run(SAMPLE, cfg)
+            write_netcdf(result.dataset, Path(tmp) / f"p{i}.nc")
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -65,6 +84,9 @@ def main(argv=None):
         n = 702 if label.startswith("all") else 15
         results[(solver, label, workers)] = t
         print(f"{solver:9s} {label:16s} {workers:7d} {t:9.2f} {1000 * t / n:17.2f}", flush=True)
+    t = in_process(args.repeat)
+    print(f"{'fast':9s} {'all 702, in-process':16s} {1:7d} {t:9.2f} {1000 * t / 702:17.2f}"
+          "   (read, level, solve, write; no interpreter start or imports)")
     fast = min(results[("fast", "all 702", 1)], results[("fast", "all 702", 2)])
     clar = results.get(("clarabel", "all 702", 2))
     if clar is None:
