@@ -2,10 +2,83 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from contextlib import contextmanager
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
 
-__all__ = ["problem_flags", "build_run_config", "progress_callback"]
+import typer
+
+__all__ = ["problem_flags", "build_run_config", "progress_callback", "parse_g0",
+           "SolverChoice", "LevelChoice", "BoundaryChoice", "MissingChoice",
+           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "CompressOpt", "QuietOpt", "DebugOpt"]
+
+
+class SolverChoice(str, Enum):
+    fast = "fast"
+    clarabel = "clarabel"
+
+
+class LevelChoice(str, Enum):
+    plane = "plane"
+    mean = "mean"
+    none = "none"
+
+
+class BoundaryChoice(str, Enum):
+    free = "free"
+    periodic = "periodic"
+
+
+class MissingChoice(str, Enum):
+    interpolate = "interpolate"
+    error = "error"
+    drop = "drop"
+
+
+def parse_g0(value: str | None):
+    """--g0: a length in mm, or 'auto' (0.2 Sq); None when not given."""
+    if value is None or value == "auto":
+        return value
+    try:
+        g0 = float(value)
+    except ValueError:
+        raise typer.BadParameter(f"{value!r} is not a length in mm (or 'auto')") from None
+    if not math.isfinite(g0):
+        raise typer.BadParameter(f"{value!r} is not a finite length in mm")
+    return g0
+
+
+# Options that solve and batch declare alike (one help text each).
+AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row.")]
+EveryOpt = Annotated[int | None, typer.Option(help="Solve every K-th row.")]
+ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config; flags override it.")]
+OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output file.")]
+LoadOpt = Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")]
+ReferenceLengthOpt = Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm (default 1).")]
+BoundaryOpt = Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")]
+Modulus1Opt = Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")]
+Poisson1Opt = Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")]
+Radius1Opt = Annotated[float | None, typer.Option(help="Radius of the rough body in mm (inf: flat).")]
+Modulus2Opt = Annotated[float | None, typer.Option(help="Young's modulus of the counter-body, Pa.")]
+Poisson2Opt = Annotated[float | None, typer.Option(help="Poisson's ratio of the counter-body.")]
+Radius2Opt = Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (inf: flat).")]
+SolverOpt = Annotated[SolverChoice | None, typer.Option(help="fast (default) or clarabel (the paper's QP).")]
+TolOpt = Annotated[float | None, typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")]
+MaxIterOpt = Annotated[int | None, typer.Option(help="Solver iteration limit.")]
+PixelSizeOpt = Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say.")]
+HeightUnitOpt = Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")]
+LevelOpt = Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")]
+DatasetOpt = Annotated[str | None, typer.Option(help="HDF5/NetCDF variable holding the heights.")]
+MissingOpt = Annotated[MissingChoice | None, typer.Option(help="Invalid points: interpolate (default, linear along x), error, drop.")]
+MaxGapOpt = Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges (default 5).")]
+ResampleOpt = Annotated[bool | None, typer.Option("--resample/--no-resample", help="Resample a non-uniform line scan onto a uniform grid.")]
+LengthUnitOpt = Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say.")]
+CompressOpt = Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")]
+DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 
 
 def problem_flags(*, g0, **values) -> dict:

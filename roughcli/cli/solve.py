@@ -23,35 +23,45 @@ from ._app import (
     guarded,
     stderr_console,
 )
-from ._options import build_run_config, problem_flags, progress_callback
+from ._options import (
+    AllSectionsOpt,
+    BoundaryOpt,
+    CompressOpt,
+    ConfigOpt,
+    DatasetOpt,
+    DebugOpt,
+    EveryOpt,
+    HeightUnitOpt,
+    LengthUnitOpt,
+    LevelOpt,
+    LoadOpt,
+    MaxGapOpt,
+    MaxIterOpt,
+    MissingOpt,
+    Modulus1Opt,
+    Modulus2Opt,
+    OverwriteOpt,
+    PixelSizeOpt,
+    Poisson1Opt,
+    Poisson2Opt,
+    QuietOpt,
+    Radius1Opt,
+    Radius2Opt,
+    ReferenceLengthOpt,
+    ResampleOpt,
+    SolverOpt,
+    TolOpt,
+    build_run_config,
+    parse_g0,
+    problem_flags,
+    progress_callback,
+)
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
 
 
 def _on_sigterm(signum, frame):
     raise Terminated()
-
-
-class SolverChoice(str, Enum):
-    fast = "fast"
-    clarabel = "clarabel"
-
-
-class LevelChoice(str, Enum):
-    plane = "plane"
-    mean = "mean"
-    none = "none"
-
-
-class BoundaryChoice(str, Enum):
-    free = "free"
-    periodic = "periodic"
-
-
-class MissingChoice(str, Enum):
-    interpolate = "interpolate"
-    error = "error"
-    drop = "drop"
 
 
 class SummaryFormat(str, Enum):
@@ -61,61 +71,49 @@ class SummaryFormat(str, Enum):
     none = "none"
 
 
-def _g0(value: str | None):
-    if value is None or value == "auto":
-        return value
-    try:
-        g0 = float(value)
-    except ValueError:
-        raise typer.BadParameter(f"{value!r} is not a length in mm (or 'auto')") from None
-    if not math.isfinite(g0):
-        raise typer.BadParameter(f"{value!r} is not a finite length in mm")
-    return g0
-
-
 @app.command()
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
     sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: every row).")] = None,
-    all_sections: Annotated[bool, typer.Option("--all-sections", help="Solve every row.")] = False,
-    every: Annotated[int | None, typer.Option(help="Solve every K-th row.")] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config; flags override it.")] = None,
+    all_sections: AllSectionsOpt = False,
+    every: EveryOpt = None,
+    config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file (default: <input stem>.contact.nc in the current folder).")] = None,
-    overwrite: Annotated[bool, typer.Option(help="Replace an existing output file.")] = False,
+    overwrite: OverwriteOpt = False,
     g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq.")] = None,
-    load: Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control).")] = None,
-    reference_length: Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm (default 1).")] = None,
-    boundary: Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic.")] = None,
-    modulus1: Annotated[float | None, typer.Option(help="Young's modulus of the rough body, Pa.")] = None,
-    poisson1: Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body.")] = None,
-    radius1: Annotated[float | None, typer.Option(help="Radius of the rough body in mm (inf: flat).")] = None,
-    modulus2: Annotated[float | None, typer.Option(help="Young's modulus of the counter-body, Pa.")] = None,
-    poisson2: Annotated[float | None, typer.Option(help="Poisson's ratio of the counter-body.")] = None,
-    radius2: Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (inf: flat).")] = None,
-    solver: Annotated[SolverChoice | None, typer.Option(help="fast (default) or clarabel (the paper's QP).")] = None,
-    tol: Annotated[float | None, typer.Option(help="Gap tolerance on contact nodes, relative to the largest interference.")] = None,
-    max_iter: Annotated[int | None, typer.Option(help="Solver iteration limit.")] = None,
+    load: LoadOpt = None,
+    reference_length: ReferenceLengthOpt = None,
+    boundary: BoundaryOpt = None,
+    modulus1: Modulus1Opt = None,
+    poisson1: Poisson1Opt = None,
+    radius1: Radius1Opt = None,
+    modulus2: Modulus2Opt = None,
+    poisson2: Poisson2Opt = None,
+    radius2: Radius2Opt = None,
+    solver: SolverOpt = None,
+    tol: TolOpt = None,
+    max_iter: MaxIterOpt = None,
     workers: Annotated[int | None, typer.Option(help="Processes for sections (default: the machine's cores).")] = None,
-    pixel_size: Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say.")] = None,
-    height_unit: Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say.")] = None,
-    level: Annotated[LevelChoice | None, typer.Option(help="Reference surface: plane (default), mean, none.")] = None,
-    dataset: Annotated[str | None, typer.Option(help="HDF5 dataset holding the heights.")] = None,
-    missing: Annotated[MissingChoice | None, typer.Option(help="Invalid points: interpolate (default, linear along x), error, drop.")] = None,
-    max_gap: Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges (default 5).")] = None,
-    resample: Annotated[bool | None, typer.Option("--resample/--no-resample", help="Resample a non-uniform line scan onto a uniform grid.")] = None,
-    length_unit: Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say.")] = None,
+    pixel_size: PixelSizeOpt = None,
+    height_unit: HeightUnitOpt = None,
+    level: LevelOpt = None,
+    dataset: DatasetOpt = None,
+    missing: MissingOpt = None,
+    max_gap: MaxGapOpt = None,
+    resample: ResampleOpt = None,
+    length_unit: LengthUnitOpt = None,
     fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section.")] = None,
-    compress: Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables.")] = None,
+    compress: CompressOpt = None,
     summary: Annotated[SummaryFormat, typer.Option(help="table (stderr), json or csv (stdout), none.")] = SummaryFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any section failed.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table.")] = False,
-    debug: Annotated[bool, typer.Option(help="Show tracebacks.")] = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
 ):
     """Solve the contact problem on chosen y-sections of a height map; write NetCDF."""
     signal.signal(signal.SIGTERM, _on_sigterm)
     flags = problem_flags(
-        g0=_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
+        g0=parse_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
         modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
         poisson2=poisson2, radius2=radius2, solver=solver, tol=tol, max_iter=max_iter,
         workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,

@@ -321,41 +321,32 @@ def resolve_spacing(
     return float(dx), float(dy)
 
 
-def resolve_height_unit(file_unit: str | None, options: ReadOptions, name: str) -> tuple[str, float]:
-    """(unit, factor to mm) for heights, from the file, else from --height-unit."""
-    given = parse_unit(options.height_unit, "--height-unit") if options.height_unit else None
+def _resolve_unit(file_unit, given_text, flag, what, name, hint=""):
+    """(unit, factor to mm): the file's unit, else the flag's; a conflict is an error."""
+    given = parse_unit(given_text, flag) if given_text else None
     if file_unit is None:
         if given is None:
             raise MetadataError(
-                f"height unit could not be read from {name!r}; you must provide it "
-                f"with --height-unit (m, mm, um, nm)"
+                f"{what} could not be read from {name!r}; you must provide it with {flag} "
+                f"(m, mm, um, nm){hint}"
             )
         unit = given
     else:
-        unit = parse_unit(file_unit, f"height unit in {name!r}")
+        unit = parse_unit(file_unit, f"{what} in {name!r}")
         if given is not None and given != unit:
             raise MetadataError(
-                f"--height-unit {given} conflicts with the file's height unit {unit}: "
-                f"drop --height-unit or fix the file"
+                f"{flag} {given} conflicts with the file's {what} {unit}: drop {flag} or fix "
+                f"the file"
             )
     return unit, unit_to_mm(unit)
+
+
+def resolve_height_unit(file_unit: str | None, options: ReadOptions, name: str) -> tuple[str, float]:
+    """(unit, factor to mm) for heights, from the file, else from --height-unit."""
+    return _resolve_unit(file_unit, options.height_unit, "--height-unit", "height unit", name)
 
 
 def resolve_length_unit(file_unit: str | None, options: ReadOptions, name: str) -> tuple[str, float]:
     """(unit, factor to mm) for x coordinates, from the file, else from --length-unit."""
-    given = parse_unit(options.length_unit, "--length-unit") if options.length_unit else None
-    if file_unit is None:
-        if given is None:
-            raise MetadataError(
-                f"the unit of x could not be read from {name!r}; you must provide it "
-                f"with --length-unit (m, mm, um, nm) or a header '# columns = x [mm], z [um]'"
-            )
-        unit = given
-    else:
-        unit = parse_unit(file_unit, f"unit of x in {name!r}")
-        if given is not None and given != unit:
-            raise MetadataError(
-                f"--length-unit {given} conflicts with the file's x unit {unit}: "
-                f"drop --length-unit or fix the file"
-            )
-    return unit, unit_to_mm(unit)
+    return _resolve_unit(file_unit, options.length_unit, "--length-unit", "unit of x", name,
+                         " or a header '# columns = x [mm], z [um]'")

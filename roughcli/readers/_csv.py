@@ -55,6 +55,18 @@ def _split(line, delimiter):
     return [c.strip() for c in line.split(delimiter)]
 
 
+def split_text(lines, name):
+    """(comment lines, [(line number, data line)], delimiter or None for spaces)."""
+    header = [ln for ln in lines if ln.lstrip().startswith("#")]
+    data_lines = [(i + 1, ln) for i, ln in enumerate(lines)
+                  if ln.strip() and not ln.lstrip().startswith("#")]
+    if not data_lines:
+        raise InputFormatError(f"{name!r} has no data lines")
+    first = data_lines[0][1]
+    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
+    return header, data_lines, delimiter
+
+
 def read(path, options, rows=None) -> HeightMap:
     from . import resolve_height_unit, resolve_spacing
 
@@ -65,14 +77,7 @@ def read(path, options, rows=None) -> HeightMap:
         raise InputFormatError(
             f"{name!r} is not a text file of heights (not UTF-8): check the file or its extension"
         ) from None
-    lines = text.splitlines()
-    header = [ln for ln in lines if ln.lstrip().startswith("#")]
-    data_lines = [(i + 1, ln) for i, ln in enumerate(lines)
-                  if ln.strip() and not ln.lstrip().startswith("#")]
-    if not data_lines:
-        raise InputFormatError(f"{name!r} has no data lines")
-    first = data_lines[0][1]
-    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
+    header, data_lines, delimiter = split_text(text.splitlines(), name)
     table = []
     width = None
     for lineno, line in data_lines:

@@ -76,22 +76,15 @@ def _header_value(meta, *keys):
 
 def read(path, options, rows=None) -> HeightMap:
     from . import open_text, resolve_height_unit, resolve_length_unit, resolve_spacing
-    from ._csv import _length, parse_header
+    from ._csv import _length, parse_header, split_text
 
     name = path.name
-    lines = open_text(path).splitlines()
-    header = [ln for ln in lines if ln.lstrip().startswith("#")]
+    header, data_lines, delimiter = split_text(open_text(path).splitlines(), name)
     cols = None
     for ln in header:
         m = _COLUMNS.match(ln)
         if m:
             cols = parse_columns(m.group(1), name)
-    data_lines = [(i + 1, ln) for i, ln in enumerate(lines)
-                  if ln.strip() and not ln.lstrip().startswith("#")]
-    if not data_lines:
-        raise InputFormatError(f"{name!r} has no data lines")
-    first = data_lines[0][1]
-    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
     table = []
     width = None
     for lineno, line in data_lines:
