@@ -39,6 +39,7 @@ from roughcli.contact.stress import (
     SubsurfaceStress,
     default_stress_depth,
     depth_grid,
+    graded_depth_grid,
     stress_maxima,
     subsurface_stress,
 )
@@ -105,13 +106,15 @@ def test_hertz_axis_matches_mcewen():
 
 def test_hertz_maxima_match_spec_numbers():
     x, p = hertz_grid()
-    s = subsurface_stress(x, p, depth_grid(2.0 * B, 400), poisson=NU)
+    z = depth_grid(2.0 * B, 400)
+    half_step = 0.5 * (z[1] - z[0])  # 0.0025 b: the depths must be the nearest grid points
+    s = subsurface_stress(x, p, z, poisson=NU)
     m = stress_maxima(s)
     assert isinstance(m, StressMaxima) and m == s.maxima()
     assert m.max_shear == pytest.approx(0.300 * P0, rel=0.01)
-    assert m.max_shear_depth == pytest.approx(0.786 * B, rel=0.01)
+    assert m.max_shear_depth == pytest.approx(0.786 * B, abs=half_step)
     assert m.max_von_mises == pytest.approx(0.557 * P0, rel=0.01)
-    assert m.max_von_mises_depth == pytest.approx(0.704 * B, rel=0.01)
+    assert m.max_von_mises_depth == pytest.approx(0.704 * B, abs=half_step)
     assert abs(m.max_von_mises_x) <= (x[1] - x[0])  # on the axis
     # the fields are the ones the scalars name
     assert np.allclose(s.max_shear, np.hypot((s.sigma_x - s.sigma_z) / 2, s.tau_xz))
@@ -208,8 +211,9 @@ def test_sliding_field_and_largest_von_mises():
     iz, ix = np.unravel_index(int(np.argmax(vm)), vm.shape)
     m = s.maxima()
     assert m.max_von_mises == pytest.approx(vm[iz, ix], rel=0.01)
-    assert m.max_von_mises_depth == pytest.approx(z[iz], abs=0.01 * B)
-    assert m.max_von_mises_x == pytest.approx(x[ix], abs=0.01 * B)
+    # the same grid point as the closed form's (depth step 0.005 b, x step 0.001 b)
+    assert m.max_von_mises_depth == pytest.approx(z[iz], abs=0.5 * (z[1] - z[0]))
+    assert m.max_von_mises_x == pytest.approx(x[ix], abs=0.5 * (x[1] - x[0]))
     # the closed form's numbers (module doc): 0.6093 p0 at z = 0.49 b, x = 0.676 b
     assert m.max_von_mises == pytest.approx(0.6093 * P0, rel=0.01)
     assert m.max_von_mises_depth == pytest.approx(0.49 * B, abs=0.01 * B)
@@ -294,3 +298,102 @@ def test_bad_arguments_raise(kwargs, match):
 def test_bad_depth_grid_raises(depth, points, match):
     with pytest.raises(ParameterError, match=match):
         depth_grid(depth, points)
+
+
+# --- the graded default grid: narrow contacts of different widths --------------------------
+
+def hertz_field_at(x, z, b, p0):
+    """Frictionless closed-form (sigma_x, sigma_z, tau_xz) of one Hertz contact of half-width
+    b and peak p0 centred on x = 0 (``hertz_field`` with mu = 0, scaled)."""
+    zeta = np.asarray(x) + 1j * np.asarray(z)
+    root = np.sqrt(zeta - b) * np.sqrt(zeta + b)
+    g = math.pi * p0 / b * (zeta - root)
+    dg = math.pi * p0 / b * (1 - zeta / root)
+    s_sum, s_dif = 2 / math.pi * g.imag, -2 / math.pi * z * dg.real
+    return (s_sum - s_dif) / 2, (s_sum + s_dif) / 2, -z * dg.imag / math.pi
+
+
+# (centre, half-width, peak) [mm, mm, MPa]: micron-wide asperity contacts beside a wide one
+NARROW_CONTACTS = ((0.1, 0.001, 2000.0), (0.3, 0.004, 1500.0), (0.8, 0.03, 1000.0))
+
+
+def narrow_contacts_section(h=5e-5, length=1.2):
+    x = np.arange(round(length / h) + 1) * h
+    p = np.zeros_like(x)
+    for c, b, p0 in NARROW_CONTACTS:
+        p += p0 * np.sqrt(np.clip(1.0 - ((x - c) / b) ** 2, 0.0, None))
+    return x, p
+
+
+def exact_max_depth(c, b):
+    """Depth of the largest von Mises stress on the axis x = c of the contact (c, b), from the
+    closed-form fields of all NARROW_CONTACTS summed, on a 0.5e-5 b grid; and its value."""
+    z = np.linspace(0.3 * b, 1.2 * b, 180001)
+    total = [0.0, 0.0, 0.0]
+    for c2, b2, p2 in NARROW_CONTACTS:
+        total = [t + f for t, f in zip(total, hertz_field_at(c - c2, z, b2, p2))]
+    vm = von_mises(*total)
+    return float(z[np.argmax(vm)]), float(vm.max())
+
+
+def local_step(z, depth):
+    """The grid step of ``z`` bracketing ``depth``."""
+    k = int(np.searchsorted(z, depth))
+    return float(z[k] - z[k - 1])
+
+
+def test_graded_grid_resolves_every_contact_depth():
+    x, p = narrow_contacts_section()
+    z = graded_depth_grid(x, [p])
+    h = x[1] - x[0]
+    # the grid's own numbers: 100 geometric depths from 1/20 of the narrowest patch
+    # half-width (nodes with p > 0: 39 cells, 0.975 um) to 3 x the widest (1199 cells)
+    assert z.size == 100
+    assert z[0] == pytest.approx(0.05 * 39 * h / 2, rel=1e-12)
+    assert z[-1] == pytest.approx(3 * 1199 * h / 2, rel=1e-12)
+    np.testing.assert_allclose(z[1:] / z[:-1], (z[-1] / z[0]) ** (1 / 99), rtol=1e-12)
+    s = subsurface_stress(x, p, z, poisson=NU)
+    for c, b, p0 in NARROW_CONTACTS:
+        want, vm_max = exact_max_depth(c, b)
+        # the contacts hardly interact: SPEC's isolated-contact numbers hold
+        assert want == pytest.approx(0.704 * b, abs=0.002 * b)
+        assert vm_max == pytest.approx(0.557 * p0, abs=1e-3 * p0)
+        near = np.abs(x - c) <= b
+        field = s.von_mises[:, near]
+        iz, ix = np.unravel_index(int(np.argmax(field)), field.shape)
+        assert x[near][ix] == pytest.approx(c, abs=0.5 * h)  # on the axis
+        # the grid depth nearest the exact one: less than half the local step away
+        assert abs(z[iz] - want) < 0.5 * local_step(z, want), (b, z[iz], want)
+        assert field.max() == pytest.approx(vm_max, rel=0.01)
+    # the section's reported maximum is the narrowest contact's (highest p0), not at the
+    # first depth, within half a step of the closed form
+    m = s.maxima()
+    want, vm_max = exact_max_depth(*NARROW_CONTACTS[0][:2])
+    assert m.max_von_mises == pytest.approx(vm_max, rel=0.01)
+    assert m.max_von_mises_depth > z[0]
+    assert abs(m.max_von_mises_depth - want) < 0.5 * local_step(z, want)
+
+
+def test_uniform_grid_puts_narrow_maxima_at_the_first_depth():
+    # what the graded grid replaces: 100 uniform depths to 3 x the widest half-width have
+    # a first depth (0.9 um) deeper than the narrowest contact's maximum (0.70 um)
+    x, p = narrow_contacts_section()
+    z = depth_grid(default_stress_depth(x, p), 100)
+    assert z[0] > exact_max_depth(*NARROW_CONTACTS[0][:2])[0]
+    assert subsurface_stress(x, p, z, poisson=NU).maxima().max_von_mises_depth == z[0]
+
+
+def test_graded_grid_without_contact_and_one_point():
+    x = np.arange(11) * 0.1
+    np.testing.assert_allclose(graded_depth_grid(x, [np.zeros(11)], 4),
+                               depth_grid(0.25, 4))
+    np.testing.assert_allclose(graded_depth_grid(x, [], 4), depth_grid(0.25, 4))
+    p = np.zeros(11)
+    p[2:5] = 1.0  # 3 cells
+    q = np.zeros(11)
+    q[8] = 1.0  # 1 cell: the narrowest, over both sections
+    np.testing.assert_allclose(graded_depth_grid(x, [p, q], 1), [3 * 0.15])
+    z = graded_depth_grid(x, [p, q], 3)
+    np.testing.assert_allclose(z, [0.05 * 0.05, math.sqrt(0.05 * 0.05 * 0.45), 0.45])
+    with pytest.raises(ParameterError, match="--stress-points"):
+        graded_depth_grid(x, [p], 0)

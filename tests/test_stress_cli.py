@@ -112,3 +112,14 @@ def test_failed_sections_have_nan_maxima(tmp_path):
     assert ds.status.values[1] != 0
     assert np.isnan(ds.max_von_mises.values[1]) and np.isnan(ds.max_shear_depth.values[1])
     assert np.isfinite(ds.max_von_mises.values[[0, 2]]).all()
+
+
+def test_default_grid_is_graded_to_the_contact(flat_profile, tmp_path):
+    ds = solve([flat_profile, *HERTZ_ARGS, "--stress", "--stress-points", 60, "--fields"],
+               tmp_path)
+    h = float(ds.x[1] - ds.x[0])
+    half = int((ds.pressure.values[0] > 0).sum()) * h / 2  # one patch: its cells x h / 2
+    z = ds.depth.values
+    np.testing.assert_allclose(z, np.geomspace(0.05 * half, 3 * half, 60), rtol=1e-12)
+    assert ds.attrs["stress_grid_depth_mm"] == pytest.approx(3 * half, rel=1e-12)
+    assert ds.attrs["stress_depth_mm"].startswith("auto: geometric")

@@ -112,7 +112,7 @@ LambdaSOpt = Annotated[float | None, typer.Option("--lambda-s", help="Short-wave
 FilterEndsOpt = Annotated[FilterEndsChoice | None, typer.Option(help="Filter ends: renormalise (ISO 16610-28, default) or discard (cut lambda_c off each end).", show_default=False)]
 DespikeOpt = Annotated[float | None, typer.Option(help="Remove spikes beyond SIGMA robust std of their neighbours (default: off); filled like invalid points.", show_default=False)]
 StressOpt = Annotated[bool | None, typer.Option("--stress/--no-stress", help="Subsurface stress under each solved section: von Mises and shear maxima (default: off).", show_default=False)]
-StressDepthOpt = Annotated[float | None, typer.Option(help="Depth of the stress grid in mm (default: 3 x the widest contact half-width).", show_default=False)]
+StressDepthOpt = Annotated[float | None, typer.Option(help="Depth of a uniform stress grid in mm (default: a graded grid, 1/20 of the narrowest to 3 x the widest contact half-width).", show_default=False)]
 StressPointsOpt = Annotated[int | None, typer.Option(help="Depth points of the stress grid (default 100).", show_default=False)]
 FrictionOpt = Annotated[float | None, typer.Option(help="Coulomb friction coefficient of full sliding for the stress (default 0).", show_default=False)]
 DatasetOpt = Annotated[str | None, typer.Option(help="HDF5/NetCDF variable holding the heights (default: the only 2-D one).", show_default=False)]

@@ -61,8 +61,19 @@ x_i +- h/2), so every formula is finite also at z = 0: there the fields are the 
 values of the piecewise-constant traction (sigma_z = -p_i, tau_xz = -q_i exactly). Between
 the surface and a depth of a few h the field still shows the cell structure of the
 discretisation (a cell edge is a jump of the traction): resolved depths start at about h.
-The default grid (:func:`depth_grid`) starts at depth / NZ and does not hold z = 0; give
-0 in ``depths`` to include the surface.
+Neither grid below holds z = 0; give 0 in ``depths`` to include the surface.
+
+The depth grid
+--------------
+A Hertzian patch of half-width a has its largest von Mises stress at 0.70 a (SPEC Sec. 11),
+so the depths that matter scale with each patch. On a rough section the patches are a few
+cells to a few hundred cells wide: a uniform grid down to 3 x the widest half-width puts
+its first depth below the maxima of the narrow patches (the liner's 1-um patches under a
+grid of 0.5 um steps all reported their maximum at the first depth). The default grid
+(:func:`graded_depth_grid`) is geometric: NZ depths from ``FIRST_DEPTH_FRACTION`` (1/20) of
+the narrowest half-width to ``DEPTH_HALF_WIDTHS`` (3) x the widest, so every patch gets the
+same relative resolution, a step of (ratio - 1) x depth. With ``--stress-depth`` the grid
+is :func:`depth_grid`, uniform down to the given depth, as before.
 
 References
 ----------
@@ -93,9 +104,16 @@ __all__ = [
     "contact_runs",
     "default_stress_depth",
     "depth_grid",
+    "graded_depth_grid",
+    "FIRST_DEPTH_FRACTION",
+    "DEPTH_HALF_WIDTHS",
 ]
 
 DEFAULT_STRESS_POINTS = 100  # depth points of the default grid (NZ)
+#: First depth of the graded default grid, as a fraction of the narrowest contact half-width.
+FIRST_DEPTH_FRACTION = 0.05
+#: Deepest point of the default grid, in widest contact half-widths.
+DEPTH_HALF_WIDTHS = 3.0
 
 _CHUNK_ELEMENTS = 1 << 16  # kernel values per chunk of depths (0.5 MB per float array: cache-sized)
 _SPACING_RTOL = 1e-6  # relative tolerance of a uniform grid
@@ -414,6 +432,49 @@ def default_stress_depth(x, pressure) -> float:
         return float(x[-1] - x[0]) / 4.0
     widest = max(b - a + 1 for a, b in runs)
     return 3.0 * widest * h / 2.0
+
+
+def _half_widths(x, pressures) -> tuple[np.ndarray, float]:
+    """Half-widths [mm] of every contact patch of ``pressures`` on grid ``x``, and h."""
+    x, h = _check_grid(x)
+    widths = []
+    for pressure in pressures:
+        p = _check_pressure(pressure, x.size)
+        widths.extend(b - a + 1 for a, b in contact_runs(p))
+    return np.asarray(widths, dtype=float) * h / 2.0, h
+
+
+def graded_depth_grid(x, pressures, points: int = DEFAULT_STRESS_POINTS) -> np.ndarray:
+    """The default depth grid [mm]: geometric, scaled to the contact patches (module doc).
+
+    ``points`` depths from ``FIRST_DEPTH_FRACTION`` x the narrowest contact half-width to
+    ``DEPTH_HALF_WIDTHS`` x the widest, over all the given sections (a patch is a run of
+    nodes with p > 0, its half-width (nodes in the run) x h / 2). Without any contact:
+    :func:`depth_grid` of :func:`default_stress_depth` (uniform to the length / 4).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,) [mm]
+        The sections' common uniform grid.
+    pressures : iterable of ndarray, shape (n,) [MPa]
+        The solved sections' pressures (finite).
+    points : int
+        NZ >= 1 (one point: the deepest).
+
+    Returns
+    -------
+    ndarray, shape (points,) [mm]
+        Increasing depths; the ratio of neighbours is constant.
+    """
+    depth_grid(1.0, points)  # validates points
+    x = np.asarray(x, dtype=float)
+    half, _ = _half_widths(x, pressures)
+    if half.size == 0:
+        return depth_grid(float(x[-1] - x[0]) / 4.0, points)
+    deepest = DEPTH_HALF_WIDTHS * float(half.max())
+    if int(points) == 1:
+        return np.array([deepest])
+    return np.geomspace(FIRST_DEPTH_FRACTION * float(half.min()), deepest, int(points))
 
 
 def depth_grid(depth: float, points: int = DEFAULT_STRESS_POINTS) -> np.ndarray:

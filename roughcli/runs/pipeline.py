@@ -301,18 +301,17 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
 # --- subsurface stress (after the solves: the default depth is the run's) -----------------
 
 def stress_depths(prep: PreparedRun, sections: list[SectionResult]) -> np.ndarray:
-    """Depth grid [mm] of the run: ``stress.depth`` or 3 x the widest contact half-width of
-    all solved sections (the section length / 4 without contact), ``stress.points`` deep."""
-    from roughcli.contact.stress import default_stress_depth, depth_grid
+    """Depth grid [mm] of the run: ``stress.points`` uniform depths down to ``stress.depth``,
+    or by default the graded grid scaled to the contact patches of all solved sections
+    (:func:`roughcli.contact.stress.graded_depth_grid`)."""
+    from roughcli.contact.stress import depth_grid, graded_depth_grid
 
     cfg = prep.config
-    depth = cfg["stress.depth"]
+    if cfg["stress.depth"] is not None:
+        return depth_grid(float(cfg["stress.depth"]), int(cfg["stress.points"]))
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
-    if depth is None:
-        loaded = [default_stress_depth(x, s.stress["pressure"]) for s in sections
-                  if "pressure" in s.stress and np.any(s.stress["pressure"] > 0)]
-        depth = max(loaded) if loaded else float(x[-1] - x[0]) / 4.0
-    return depth_grid(float(depth), int(cfg["stress.points"]))
+    loaded = [s.stress["pressure"] for s in sections if "pressure" in s.stress]
+    return graded_depth_grid(x, loaded, int(cfg["stress.points"]))
 
 
 def _stress_one(prep: PreparedRun, pressure, depths) -> dict:
@@ -487,7 +486,8 @@ def stress_attrs(cfg: RunConfig) -> dict:
     return {"stress": "plane-strain half-space stresses in body 1 under each solved section, "
                       "superposed strip solutions (SPEC Sec. 11)",
             "stress_depth_mm": cfg["stress.depth"] if cfg["stress.depth"] is not None
-            else "auto: 3 x the widest contact half-width of the run (length / 4 without contact)",
+            else ("auto: geometric from 1/20 of the narrowest to 3 x the widest contact "
+                  "half-width of the run (uniform to length / 4 without contact)"),
             "stress_points": cfg["stress.points"], "friction": cfg["stress.friction"],
             "stress_poisson": cfg["body1.poisson"]}
 
