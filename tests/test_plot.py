@@ -136,17 +136,18 @@ def test_liner_section_uses_the_measured_normalisation(results):
     assert "y = 0.4006 mm (row 351)" in ax.get_title()
 
 
-def test_absolute_section_has_mm_and_mpa_on_twin_axes(results, tmp_path):
+def test_absolute_section_has_um_and_mpa_on_twin_axes(results, tmp_path):
     ds = open_result(results["liner"])
     fig = section_figure(ds, 0.4, absolute=True)
     gap_ax, p_ax = fig.axes
     assert gap_ax.get_xlabel() == LABELS["x_mm"]
-    assert gap_ax.get_ylabel() == LABELS["gap_mm"]
+    # the liner's gaps are under a micron: shown in µm, 1000 x the file's mm
+    assert gap_ax.get_ylabel() == "gap [µm]"
     assert p_ax.get_ylabel() == LABELS["pressure_MPa"]
     i = select_section(ds, 0.4)
     np.testing.assert_array_equal(_line(p_ax, "pressure p").get_ydata(), ds.pressure.values[i])
-    np.testing.assert_array_equal(_line(gap_ax, "initial gap g").get_ydata(),
-                                  ds.initial_gap.values[i])
+    np.testing.assert_allclose(_line(gap_ax, "initial gap g").get_ydata(),
+                               ds.initial_gap.values[i] * 1e3, rtol=1e-15)
     # zero pressure sits on zero gap: same fraction of both axes' height
     lo, hi = gap_ax.get_ylim()
     plo, phi = p_ax.get_ylim()

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["AREAL_LABELS", "LOG_DECADES", "MAP_DISPLAY_PIXELS", "areal_figure"]
+__all__ = ["AREAL_LABELS", "LOG_DECADES", "MAP_DISPLAY_PIXELS", "PLAUSIBLE_HARDNESS_MPA",
+           "HARDNESS_HINT", "areal_figure", "edge_rows", "edge_spikes"]
 
 #: Largest number of displayed pixels a side of the pressure map.
 MAP_DISPLAY_PIXELS = 300
@@ -27,13 +28,49 @@ MAP_DISPLAY_PIXELS = 300
 #: Decades of pressure the map's colour scale spans below the largest pressure.
 LOG_DECADES = 3.0
 
+#: Above this elastic peak pressure [MPa] (10 GPa, harder than hardened steels' ~8 GPa)
+#: the figure notes that nothing caps the pressure.
+PLAUSIBLE_HARDNESS_MPA = 10_000.0
+HARDNESS_HINT = "elastic: no hardness cap; see --hardness"
+
 AREAL_LABELS = {
     "x_mm": "x from the map mid-point [mm]",
     "y_mm": "y [mm]",
     "pressure": "contact pressure p [MPa] (log scale; grey: p = 0)",
     "line_load": "line load [N/mm]",
     "ratio": "section / areal row [1]",
+    "edge_rows": "edge spike: row peak in the edge frame, line load > P99 of the others",
 }
+
+
+def edge_rows(pressure, window: float = 0.1) -> np.ndarray:
+    """Rows whose largest pressure lies in the edge frame of the map (bool, shape (ny,)).
+
+    The frame is the one :func:`roughcli.contact.areal.edge_load_share_areal` measures: the
+    nodes whose cell centre lies within ``window`` of the extent from an edge (the outer
+    10 % of the rows at top and bottom and of the columns at left and right). Rows without
+    contact are not flagged.
+    """
+    p = np.nan_to_num(np.asarray(pressure, dtype=float), nan=0.0)
+    ny, nx = p.shape
+
+    def frame(n):
+        t = (np.arange(n) + 0.5) / n
+        return ~((t > window) & (t < 1 - window))
+
+    peak = np.argmax(p, axis=1)
+    return (p.max(axis=1) > 0) & (frame(ny) | frame(nx)[peak])
+
+
+def edge_spikes(pressure, line_load, window: float = 0.1) -> np.ndarray:
+    """Edge rows (:func:`edge_rows`) whose line load exceeds the 99th percentile of the
+    line loads of all other rows: the spikes a free map's border piles up (bool, (ny,))."""
+    edge = edge_rows(pressure, window)
+    line = np.asarray(line_load, dtype=float)
+    others = line[~edge & np.isfinite(line)]
+    if others.size == 0:
+        return edge
+    return edge & (line > np.percentile(others, 99.0))
 
 
 def areal_figure(ds):
@@ -87,40 +124,88 @@ def areal_figure(ds):
     ax_map.set_xlabel(AREAL_LABELS["x_mm"])
     ax_map.set_ylabel(AREAL_LABELS["y_mm"])
     contact = float(ds["contact_fraction"]) if "contact_fraction" in ds.variables else math.nan
-    ax_map.set_title(f"pressure map: contact {contact:.2%}, p max {pmax:.4g} MPa",
-                     fontsize="medium", loc="left")
+    title = f"pressure map: contact {contact:.2%}, p max {pmax:.4g} MPa"
+    if _elastic(ds) and pmax > PLAUSIBLE_HARDNESS_MPA:  # above the map, never over it
+        title += f"\n{HARDNESS_HINT} (p max {pmax / 1e3:.3g} GPa > {PLAUSIBLE_HARDNESS_MPA / 1e3:g} GPa)"
+    ax_map.set_title(title, fontsize="medium", loc="left")
 
     ax_line = fig.add_subplot(grid[0, 1])
     line = np.asarray(ds["row_line_load"].values, dtype=float)
-    ax_line.plot(y, line, color="tab:blue", linewidth=1.0, label="areal row, dx Σ p")
+    ax_line.plot(y, line, color="tab:blue", linewidth=0.8, label="areal row, dx Σ p",
+                 zorder=2)
+    window = float(ds.attrs.get("edge_load_window", 0.1))
+    if pmax > 0:
+        flagged = edge_spikes(p, line, window)
+        share = float(ds["edge_load_share"]) if "edge_load_share" in ds.variables else math.nan
+        ax_line.plot(y[flagged], line[flagged], "v", color="tab:orange", markersize=5,
+                     markeredgecolor="black", markeredgewidth=0.5, zorder=4,
+                     label=f"{AREAL_LABELS['edge_rows']} ({int(flagged.sum())})")
+        ax_line.plot([], [], "s", color="tab:orange", alpha=0.25,
+                     label=f"edge zone: outer {window:.0%}, {share:.0%} of the force")
+        y_edge = (y[-1] - y[0] + dy) * window
+        for lo, hi in ((y[0] - dy / 2, y[0] - dy / 2 + y_edge),
+                       (y[-1] + dy / 2 - y_edge, y[-1] + dy / 2)):
+            ax_line.axvspan(lo, hi, color="tab:orange", alpha=0.12, linewidth=0, zorder=0)
+    right = [ax_line]
     if has_sections:
         sy = np.asarray(ds["section_y"].values, dtype=float)
         for yy in sy:
             ax_map.axhline(yy, color="black", linewidth=0.6, alpha=0.7)
         ax_line.plot(sy, np.asarray(ds["section_force"].values, dtype=float), "o",
-                     color="tab:red", markersize=5, label="plane-strain section")
-        ax_line.plot(sy, np.asarray(ds["section_row_line_load"].values, dtype=float), "x",
-                     color="tab:blue", markersize=6, label="areal row of the section")
+                     color="tab:red", markersize=6, markeredgecolor="black",
+                     markeredgewidth=0.6, zorder=5, label="plane-strain section")
+        ax_line.plot(sy, np.asarray(ds["section_row_line_load"].values, dtype=float), "D",
+                     color="white", markersize=5, markeredgecolor="black",
+                     markeredgewidth=1.0, zorder=6, label="areal row of the section")
         ax_line.tick_params(labelbottom=False)
         ax_ratio = fig.add_subplot(grid[1, 1], sharex=ax_line)
-        ax_ratio.plot(sy, np.asarray(ds["section_force_ratio"].values, dtype=float), "o-",
-                      color="tab:red", markersize=5, linewidth=0.8)
+        ratio = np.asarray(ds["section_force_ratio"].values, dtype=float)
+        ax_ratio.plot(sy, ratio, "o-", color="tab:red", markersize=5, linewidth=0.8, zorder=3)
         ax_ratio.axhline(1.0, color="0.4", linewidth=0.8, linestyle=":")
-        ax_ratio.set_yscale("log")
+        _ratio_scale(ax_ratio, ratio)
         ax_ratio.set_ylabel(AREAL_LABELS["ratio"])
         ax_ratio.set_xlabel(AREAL_LABELS["y_mm"])
         ax_ratio.grid(True, linewidth=0.4, alpha=0.5)
+        right.append(ax_ratio)
     else:
         ax_line.set_xlabel(AREAL_LABELS["y_mm"])
     ax_line.set_ylabel(AREAL_LABELS["line_load"])
     ax_line.grid(True, linewidth=0.4, alpha=0.5)
-    ax_line.legend(loc="best", fontsize="small")
+    ax_line.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=2, fontsize="x-small",
+                   frameon=False, borderaxespad=0.2)
+    for ax in right:  # labels and ticks on the right: away from the map's colour bar
+        ax.yaxis.set_label_position("right")
+        ax.yaxis.tick_right()
     a = ds.attrs
     fig.suptitle(f"{Path(str(a.get('input_file', ''))).name}: areal, "
                  f"{a.get('control', '')} control, {a.get('boundary', '')} boundary, "
                  f"force {float(ds['force']):.4g} N, mean p {float(ds['mean_pressure']):.4g} MPa",
                  fontsize="medium")
     return fig
+
+
+def _elastic(ds) -> bool:
+    """True when the result has no hardness cap (``hardness_MPa`` is not a number)."""
+    try:
+        return not math.isfinite(float(ds.attrs.get("hardness_MPa", "none")))
+    except (TypeError, ValueError):
+        return True
+
+
+def _ratio_scale(ax, ratio):
+    """Linear within a decade (labelled ticks), log with labelled 1-2-5 ticks beyond."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    r = ratio[np.isfinite(ratio) & (ratio > 0)]
+    lo, hi = (min(float(r.min()), 1.0), max(float(r.max()), 1.0)) if r.size else (0.5, 2.0)
+    if hi / lo < 10:
+        pad = 0.08 * (hi - lo) or 0.1
+        ax.set_ylim(max(0.0, lo - pad), hi + pad)
+        return
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def _block_max(p, k: int):

@@ -27,6 +27,7 @@ __all__ = [
     "require_fields",
     "attr_float",
     "new_figure",
+    "display_length",
     "default_plot_path",
     "check_figure_path",
     "save_figure",
@@ -43,6 +44,7 @@ LABELS = {
     "norm_hertz": "g R/b², e R/b², p/p_max [1]",
     "norm_measured": "g/g_max, e/g_max, p/p_max [1]",
     "gap_mm": "gap [mm]",
+    "gap": "gap [{unit}]",
     "pressure_MPa": "pressure p [MPa]",
     "y_mm": "section y [mm]",
     "force": "force [N/mm]",
@@ -129,6 +131,24 @@ def attr_float(ds, key, default=math.nan) -> float:
         return float(ds.attrs.get(key, default))
     except (TypeError, ValueError):
         return default
+
+
+def display_length(values_mm) -> tuple[float, str]:
+    """Factor and unit to show lengths [mm] in: mm from 1 mm up, µm down to 0.1 µm, else nm.
+
+    Decided by the largest finite magnitude of ``values_mm`` (display only: result files
+    keep mm). Returns ``(factor, unit)`` with ``shown = value_mm * factor``.
+    """
+    import numpy as np
+
+    v = np.abs(np.asarray(values_mm, dtype=float))
+    v = v[np.isfinite(v)]
+    largest = float(v.max()) if v.size else 1.0
+    if largest >= 1.0 or largest == 0.0:
+        return 1.0, "mm"
+    if largest >= 1e-4:
+        return 1e3, "µm"
+    return 1e6, "nm"
 
 
 def new_figure(width, height):

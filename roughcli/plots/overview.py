@@ -16,7 +16,12 @@ import numpy as np
 from roughcli.plots.common import FIELD_VARIABLES, LABELS, new_figure
 from roughcli.runs.conditioning import fit_map_form, remove_form
 
-__all__ = ["overview_figure", "MAP_DISPLAY_PIXELS"]
+__all__ = ["overview_figure", "MAP_DISPLAY_PIXELS", "MAX_SECTION_LINES"]
+
+#: Up to this many sections are drawn as lines on the map; beyond it the contact nodes are
+#: drawn as dots (with the fields) or every k-th section as a thin line (without), and the
+#: map's title says so.
+MAX_SECTION_LINES = 24
 
 
 def _levelled(ds, hm) -> np.ndarray:
@@ -44,6 +49,40 @@ def _block_mean(z, k: int):
         counts = np.isfinite(blocks).sum(axis=(1, 3))
         sums = np.nansum(blocks, axis=(1, 3))
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+def _ordinal(k: int) -> str:
+    """2 -> "2nd", 11 -> "11th", 23 -> "23rd"."""
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
+def _dense_sections(ds, ax_map, order, y, status_ok, x_sec, fields, x_range):
+    """More sections than :data:`MAX_SECTION_LINES`: lines would hide the map. With the
+    fields, every contact node is a dot (the contact map) and no line is drawn; without,
+    every k-th section is a thin line. Failed sections stay red lines. The title says so."""
+    n = len(order)
+    x0, x1 = x_range
+    failed = [i for i, ok in zip(order, status_ok) if not ok]
+    if fields:
+        pressure = np.nan_to_num(np.asarray(ds["pressure"].values, dtype=float), nan=0.0)
+        rows, cols = np.nonzero(pressure > 0)
+        ax_map.plot(x_sec[cols], y[rows], ",", color="tab:red", alpha=0.9,
+                    label="in contact (p > 0)")
+        how = f"contact nodes (red dots, p > 0)\n{n} sections: section lines not drawn"
+    else:
+        step = math.ceil(n / MAX_SECTION_LINES)
+        shown = [i for i, ok in list(zip(order, status_ok))[::step] if ok]
+        for m, i in enumerate(shown):
+            ax_map.plot([x0, x1], [y[i], y[i]], color="white", linewidth=0.5, alpha=0.9,
+                        label="solved section" if m == 0 else None)
+        how = f"solved sections\n{n} sections: every {_ordinal(step)} drawn as a white line"
+    for m, i in enumerate(failed):
+        ax_map.plot([x0, x1], [y[i], y[i]], color="tab:red", linewidth=0.6,
+                    label="failed section" if m == 0 else None)
+    if failed:
+        how += f", {len(failed)} failed (red lines)"
+    ax_map.set_title(f"height map and {how}", fontsize="medium", loc="left")
 
 
 def overview_figure(ds, heightmap=None, *, missing_reason: str = "height map not shown: "
@@ -79,9 +118,11 @@ def overview_figure(ds, heightmap=None, *, missing_reason: str = "height map not
     axes.append(fig.add_subplot(grid[2, 0], sharex=axes[0]))
     series = (("force", 1.0, LABELS["force"]), ("max_pressure", 1.0, LABELS["max_pressure"]),
               ("contact_fraction", 100.0, LABELS["contact_fraction"]))
+    dense = ys.size > MAX_SECTION_LINES
     for ax, (var, factor, label) in zip(axes, series):
         values = np.asarray(ds[var].values, dtype=float)[order] * factor
-        ax.plot(ys, values, marker="o", markersize=3.5, linewidth=1.0, color="tab:blue")
+        ax.plot(ys, values, marker="none" if dense else "o", markersize=3.5,
+                linewidth=0.7 if dense else 1.0, color="tab:blue")
         ax.set_ylabel(label)
         ax.grid(True, linewidth=0.4, alpha=0.5)
         for n, yf in enumerate(ys[~status_ok]):
@@ -150,20 +191,25 @@ def overview_figure(ds, heightmap=None, *, missing_reason: str = "height map not
         ax_map.set_ylabel(LABELS["y_mm"])
         x0, x1 = ((x_sec.min(), x_sec.max()) if x_sec is not None
                   else ax_map.get_xlim())
-        for n, i in enumerate(order):
-            ok = status_ok[n]
-            ax_map.plot([x0, x1], [y[i], y[i]], color="white" if ok else "tab:red",
-                        linewidth=2.2, alpha=0.9, solid_capstyle="butt")
-            ax_map.plot([x0, x1], [y[i], y[i]], color="black" if ok else "tab:red",
-                        linewidth=0.8, label=("solved section" if n == 0 else None))
-            if fields:
-                on = np.nan_to_num(ds["pressure"].values[i], nan=0.0) > 0
-                ax_map.plot(x_sec[on], np.full(int(on.sum()), y[i]), "|", color="tab:red",
-                            markersize=7, markeredgewidth=1.2,
-                            label="in contact (p > 0)" if n == 0 else None)
-        # above the map, right of a left-aligned title: never over the data
-        ax_map.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=2, fontsize="small",
-                      frameon=False, borderaxespad=0.2)
+        if dense:
+            _dense_sections(ds, ax_map, order, y, status_ok, x_sec, fields, (x0, x1))
+        else:
+            for n, i in enumerate(order):
+                ok = status_ok[n]
+                ax_map.plot([x0, x1], [y[i], y[i]], color="white" if ok else "tab:red",
+                            linewidth=2.2, alpha=0.9, solid_capstyle="butt")
+                ax_map.plot([x0, x1], [y[i], y[i]], color="black" if ok else "tab:red",
+                            linewidth=0.8, label=("solved section" if n == 0 else None))
+                if fields:
+                    on = np.nan_to_num(ds["pressure"].values[i], nan=0.0) > 0
+                    ax_map.plot(x_sec[on], np.full(int(on.sum()), y[i]), "|", color="tab:red",
+                                markersize=7, markeredgewidth=1.2,
+                                label="in contact (p > 0)" if n == 0 else None)
+        # above the map, right of a left-aligned title: never over the data (the dense
+        # map's title says what is drawn instead)
+        if not dense:
+            ax_map.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=2,
+                          fontsize="small", frameon=False, borderaxespad=0.2)
     return fig
 
 

@@ -37,6 +37,7 @@ from roughcli.plots.common import (
     PATCH_STYLE,
     PRESSURE_STYLE,
     attr_float,
+    display_length,
     new_figure,
     require_fields,
     result_name,
@@ -132,7 +133,8 @@ def section_figure(ds, y: float, absolute: bool = False, normalisation: str | No
     y : float [mm]
         Section position (the nearest row, which must have been solved).
     absolute : bool
-        Physical units: gaps [mm] on the left axis, pressure [MPa] on a twin right axis.
+        Physical units: gaps on the left axis (µm when under 1 mm, else mm), pressure [MPa]
+        on a twin right axis.
     normalisation : {"hertz", "measured"} or None
         Force a normalisation; None applies :func:`section_normalisation`.
 
@@ -185,12 +187,13 @@ def section_figure(ds, y: float, absolute: bool = False, normalisation: str | No
         title += f": not solved ({status})"
 
     if absolute:
-        ax.plot(x, g, label="initial gap g", **INITIAL_STYLE)
-        ax.plot(x, e, label="final gap e", **FINAL_STYLE)
+        gap_f, gap_u = display_length(np.concatenate([g, e]))  # µm below 1 mm (display only)
+        ax.plot(x, g * gap_f, label="initial gap g", **INITIAL_STYLE)
+        ax.plot(x, e * gap_f, label="final gap e", **FINAL_STYLE)
         ax.axhline(0.0, color="0.6", linewidth=0.6)
         _shade_contact(ax, x, p, h)
         ax.set_xlabel(LABELS["x_mm"])
-        ax.set_ylabel(LABELS["gap_mm"])
+        ax.set_ylabel(LABELS["gap"].format(unit=gap_u))
         ax2 = ax.twinx()
         ax2.plot(x, p, label="pressure p", **PRESSURE_STYLE)
         ax2.set_ylabel(LABELS["pressure_MPa"], color=PRESSURE_STYLE["color"])

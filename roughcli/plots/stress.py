@@ -13,17 +13,18 @@ import math
 
 import numpy as np
 
-from roughcli.plots.common import LABELS, PATCH_STYLE, PRESSURE_STYLE
+from roughcli.plots.common import LABELS, PATCH_STYLE, PRESSURE_STYLE, display_length
 
 from ..contact.stress import contact_runs
 from ..errors import InputFormatError, SectionError
 
-__all__ = ["STRESS_LABELS", "STRESS_FIELD_VARIABLES", "von_mises_figure"]
+__all__ = ["STRESS_LABELS", "STRESS_FIELD_VARIABLES", "von_mises_figure", "depth_exaggeration"]
 
 STRESS_FIELD_VARIABLES = ("von_mises", "pressure")
 STRESS_LABELS = {
     "x_mm": LABELS["x_mm"],
     "depth_mm": "depth below the surface z [mm]",
+    "depth": "depth below the surface z [{unit}]",
     "von_mises_MPa": "von Mises stress [MPa]",
     "pressure_MPa": LABELS["pressure_MPa"],
 }
@@ -47,10 +48,13 @@ def von_mises_figure(ds, section_index: int):
     Returns
     -------
     matplotlib.figure.Figure
-        ``fig.axes[0]``: the field (x [mm] across, depth [mm] increasing downwards from 0 at
-        the top; red bars at depth 0 over the contact patches, a cross at the maximum);
+        ``fig.axes[0]``: the field (x [mm] across, depth increasing downwards from 0 at
+        the top, in µm when the grid is shallower than 1 mm; red bars at depth 0 over the
+        contact patches, a cross at the maximum; the depth label states how much the depth
+        axis is stretched against x, e.g. "depth axis ×120 (stretched)");
         ``fig.axes[1]``: the pressure above it (shaded patches); ``fig.axes[2]``: the colour
-        bar [MPa]. The title gives the largest von Mises stress, its depth and x.
+        bar [MPa]. The title names the section by y [mm] (and row) and gives the largest von
+        Mises stress, its depth and x.
 
     Raises
     ------
@@ -74,9 +78,13 @@ def von_mises_figure(ds, section_index: int):
     x = np.asarray(ds["x"].values, dtype=float)
     depth = np.asarray(ds["depth"].values, dtype=float)
     h = float(x[1] - x[0]) if x.size > 1 else 1.0
-    where = f"section {i}"
+    z_f, z_u = display_length(depth)
     if "y" in ds.variables:
-        where += f" (y = {float(ds['y'].values[i]):.4g} mm)"
+        where = f"y = {float(ds['y'].values[i]):.4g} mm"
+        if "row" in ds.variables:
+            where += f" (row {int(ds['row'].values[i])})"
+    else:
+        where = f"section {i}"
     mu = ds.attrs.get("friction")
     if mu is not None and float(mu) != 0.0:
         where += f", friction mu = {float(mu):g}"
@@ -93,15 +101,16 @@ def von_mises_figure(ds, section_index: int):
     bottom = float(depth.max()) + (float(depth[-1] - depth[-2]) / 2 if depth.size > 1 else 0.0)
 
     solved = bool(np.isfinite(vm).any())
+    top, bottom = top * z_f, bottom * z_f
     if solved:
-        mesh = ax.pcolormesh(x, depth, vm, shading="nearest", cmap="inferno",
+        mesh = ax.pcolormesh(x, depth * z_f, vm, shading="nearest", cmap="inferno",
                              vmin=0.0, rasterized=True)
         fig.colorbar(mesh, cax=fig.add_subplot(grid[1, 1]),
                      label=STRESS_LABELS["von_mises_MPa"])
         iz, ix = np.unravel_index(int(np.nanargmax(vm)), vm.shape)
         vmax, zmax, xmax = float(vm[iz, ix]), float(depth[iz]), float(x[ix])
-        ax.plot([xmax], [zmax], label="largest von Mises stress", **MAX_MARKER_STYLE)
-        title = (f"{where}: max von Mises {vmax:.4g} MPa at depth {zmax:.4g} mm, "
+        ax.plot([xmax], [zmax * z_f], label="largest von Mises stress", **MAX_MARKER_STYLE)
+        title = (f"{where}: max von Mises {vmax:.4g} MPa at depth {zmax * z_f:.4g} {z_u}, "
                  f"x = {xmax:.4g} mm")
     else:
         ax.text(0.5, 0.5, "no stress field: the section was not solved",
@@ -115,7 +124,7 @@ def von_mises_figure(ds, section_index: int):
     ax.set_xlim(*x_lim)
     ax.set_ylim(bottom, top)  # depth increases downwards
     ax.set_xlabel(STRESS_LABELS["x_mm"])
-    ax.set_ylabel(STRESS_LABELS["depth_mm"])
+    ax.set_ylabel(STRESS_LABELS["depth"].format(unit=z_u))
     if solved or runs:
         ax.legend(loc="lower right", fontsize="small", framealpha=0.8)
 
@@ -126,4 +135,21 @@ def von_mises_figure(ds, section_index: int):
         ax_p.set_ylim(0.0, 1.05 * pmax)
     ax_p.tick_params(labelbottom=False)
     ax_p.set_title(title, fontsize="medium")
+    # the depth scale against the x scale as drawn: say how much depth is stretched
+    fig.draw_without_rendering()
+    box = ax.get_window_extent()
+    stretch = (box.height / abs(bottom / z_f - top / z_f)) / (box.width / (x_lim[1] - x_lim[0]))
+    exaggeration = depth_exaggeration(stretch)
+    if exaggeration:
+        ax.set_ylabel(f"{ax.get_ylabel()}\n{exaggeration}")
     return fig
+
+
+def depth_exaggeration(stretch: float) -> str:
+    """"depth axis x120" for a depth axis drawn ``stretch`` times the x axis's scale (two
+    significant digits), "" within 10 % of true scale."""
+    if not (math.isfinite(stretch) and stretch > 0) or abs(stretch - 1.0) <= 0.1:
+        return ""
+    if stretch > 1:
+        return f"depth axis ×{float(f'{stretch:.2g}'):g} (stretched)"
+    return f"depth axis ×{float(f'{stretch:.2g}'):g} (compressed)"
