@@ -29,12 +29,15 @@ demo: $(STAMP)
 	$(BIN)/roughcontact solve sample_data/liner.h5 --config configs/paper-liner.toml \
 		--areal --mean-pressure 10 --overwrite -o $(OUT)/liner.areal.nc
 	$(BIN)/roughcontact plot $(OUT)/liner.areal.nc -o $(OUT)/areal.png --dpi 120 --overwrite -q
-	@echo "figures: $(OUT)/section.png $(OUT)/overview.png $(OUT)/sweep.png $(OUT)/areal.png (make figures copies them to docs/img for the README)"
+	$(BIN)/roughcontact solve sample_data/liner.h5 --config configs/paper-liner.toml \
+		--sections 0.4 --stress --fields --overwrite -o $(OUT)/liner.stress.nc -q
+	$(BIN)/roughcontact plot $(OUT)/liner.stress.nc --section 0.4 --stress -o $(OUT)/stress.png --dpi 120 --overwrite -q
+	@echo "figures: $(OUT)/section.png $(OUT)/overview.png $(OUT)/sweep.png $(OUT)/areal.png $(OUT)/stress.png (make figures copies them to docs/img for the README)"
 
 # The README's figures: the demo's, copied into the tracked docs/img (the demo itself
 # writes only to $(OUT), so running it leaves the checkout clean).
 figures: demo
-	cp $(OUT)/section.png $(OUT)/overview.png $(OUT)/sweep.png $(OUT)/areal.png docs/img/
+	cp $(OUT)/section.png $(OUT)/overview.png $(OUT)/sweep.png $(OUT)/areal.png $(OUT)/stress.png docs/img/
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
