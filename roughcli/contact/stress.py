@@ -67,9 +67,10 @@ The depth grid
 --------------
 A Hertzian patch of half-width a has its largest von Mises stress at 0.70 a (SPEC Sec. 11),
 so the depths that matter scale with each patch. On a rough section the patches are a few
-cells to a few hundred cells wide: a uniform grid down to 3 x the widest half-width puts
-its first depth below the maxima of the narrow patches (the liner's 1-um patches under a
-grid of 0.5 um steps all reported their maximum at the first depth). The default grid
+cells to a few hundred cells wide: a uniform grid of 100 depths down to 3 x the widest
+half-width has its first depth at 0.03 x that half-width, below the maxima of patches
+more than 20 times narrower (``tests/test_stress.py``: 1, 4 and 30 um half-widths; the
+1 um patch's maximum at 0.70 um lay above the first depth, 0.9 um). The default grid
 (:func:`graded_depth_grid`) is geometric: NZ depths from ``FIRST_DEPTH_FRACTION`` (1/20) of
 the narrowest half-width to ``DEPTH_HALF_WIDTHS`` (3) x the widest, so every patch gets the
 same relative resolution, a step of (ratio - 1) x depth. With ``--stress-depth`` the grid
