@@ -111,6 +111,9 @@ def test_shallow_grid_says_the_depth_axis_is_stretched(stress_ds):
                     coords={"x": ("x", x), "depth": ("depth", depth)})
     fig = von_mises_figure(ds, 0)
     ax = fig.axes[0]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()  # the layout as saved, with the final label
     stretch = _drawn_stretch(ax) * 1e3  # µm on the depth axis, mm across
     assert 50 < stretch < 500
     label = ax.get_ylabel()

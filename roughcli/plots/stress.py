@@ -135,13 +135,15 @@ def von_mises_figure(ds, section_index: int):
         ax_p.set_ylim(0.0, 1.05 * pmax)
     ax_p.tick_params(labelbottom=False)
     ax_p.set_title(title, fontsize="medium")
-    # the depth scale against the x scale as drawn: say how much depth is stretched
+    # the depth scale against the x scale as drawn: say how much depth is stretched (the
+    # layout is made with a second label line already there, so the label fits what it says)
+    label = ax.get_ylabel()
+    ax.set_ylabel(f"{label}\n{depth_exaggeration(100.0)}")
     fig.draw_without_rendering()
     box = ax.get_window_extent()
     stretch = (box.height / abs(bottom / z_f - top / z_f)) / (box.width / (x_lim[1] - x_lim[0]))
     exaggeration = depth_exaggeration(stretch)
-    if exaggeration:
-        ax.set_ylabel(f"{ax.get_ylabel()}\n{exaggeration}")
+    ax.set_ylabel(f"{label}\n{exaggeration}" if exaggeration else label)
     return fig
 
 
