@@ -38,9 +38,13 @@ def checks_table(checks):
     from rich.markup import escape
     from rich.table import Table
 
-    solvers = sorted({c.solver for c in checks})
+    shared = {"areal", "stress"}  # one implementation each, whatever the 1D solver
+    solvers = sorted({c.solver for c in checks} - shared)
+    others = sorted({c.solver for c in checks} & shared)
     notes = sorted({c.note for c in checks if c.note})
     title = f"roughcontact verify: solver {', '.join(solvers)}"
+    if others:
+        title += f", with the {' and '.join(others)} checks"
     if notes:
         title += f" ({'; '.join(notes)})"
     caption = ("reference: the analytic value, or SPEC's reproduced Table 2 column; paper: the "
