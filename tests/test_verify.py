@@ -206,8 +206,9 @@ def test_a_raising_fast_solver_fails_verify(monkeypatch):
         raise ZeroDivisionError("float division by zero")
 
     monkeypatch.setattr(FastBackend, "solve", broken)
-    checks = run_checks("fast", groups=["sections", "hardness", "sweeps"])
-    assert checks and not any(c.passed for c in checks)
+    checks = [c for c in run_checks("fast", groups=["sections", "hardness", "sweeps"])
+              if c.solver == "fast"]  # (the sweeps group also checks the areal stiffness)
+    assert len(checks) == 21 and not any(c.passed for c in checks)
 
 
 def test_unknown_solver_and_group():

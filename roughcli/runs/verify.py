@@ -432,9 +432,12 @@ def check_hardness(solver: str = DEFAULT_SOLVER) -> list[Check]:
     gap = x**2 / (2 * radius)
     g0 = -0.5 * float(np.max(gap))  # displacement control
     elastic = make_solver(op, solver)(gap, g0=g0)
-    cap = 0.6 * float(np.max(elastic.pressure))  # about a third of the contact plastic
-    sol, note = _solved(make_solver(op, solver, hardness=cap)(gap, g0=g0))
-    qp = _box_qp(op.dense(), g0 + gap, cap)
+    if elastic.success:
+        cap = 0.6 * float(np.max(elastic.pressure))  # about a third of the contact plastic
+        sol, note = _solved(make_solver(op, solver, hardness=cap)(gap, g0=g0))
+    else:  # no cap to set: the capped checks fail with the elastic solve's reason
+        cap, (sol, note) = math.nan, _solved(elastic)
+    qp = _box_qp(op.dense(), g0 + gap, cap) if math.isfinite(cap) else np.full(n, np.nan)
     case = f"capped cylinder section, H = 0.6 elastic peak, N={n} ({solver})"
     checks = [
         _check(case, "max|p - p_QP| / H [1]", 0.0, float(np.max(np.abs(sol.pressure - qp))) / cap,
