@@ -295,3 +295,48 @@ def test_flat_gap(solver):
     assert np.max(np.abs(punch.pressure - ref.pressure)) <= 1e-5 * ref.pressure.max()
     # the punch's edge concentration: ends carry more than the middle
     assert punch.pressure[0] > 2 * punch.pressure[n // 2]
+
+
+# ------------------------------------------------------------------ the plastic set
+@pytest.mark.parametrize("solver", ["fast", "clarabel"])
+def test_plastic_set_is_exactly_the_nodes_at_h_with_elastic_nodes_just_below(solver):
+    """SPEC Sec. 10: plastic means p == H. A cylinder capped just below its elastic peak
+    (0.9995) has elastic nodes within 1 % below H beside the few plastic ones; a plastic
+    flag taken at p >= 0.99 H (or from anything but p == H) would count them."""
+    n, radius = 1024, 10.0
+    h = 0.32 / n
+    x = (np.arange(n) - (n - 1) / 2) * h
+    op = InfluenceOperator(n, h, E_PRIME, 1.0, "free")
+    gap = x**2 / (2 * radius)
+    g0 = -0.5 * float(gap.max())
+    peak = float(make_solver(op, "fast")(gap, g0=g0).pressure.max())
+    hardness = 0.9995 * peak
+    sol = make_solver(op, solver, hardness=hardness)(gap, g0=g0)
+    assert sol.success, sol.message
+    near = (sol.pressure >= 0.99 * hardness) & (sol.pressure < hardness)
+    assert near.sum() >= 10  # the case has what it claims
+    np.testing.assert_array_equal(sol.plastic, sol.pressure == hardness)
+    assert sol.plastic.sum() >= 1
+    assert sol.plastic_length == pytest.approx(h * np.count_nonzero(sol.pressure == hardness))
+
+
+def test_areal_plastic_set_is_exactly_the_nodes_at_h():
+    """The same on a capped sphere, displacement control (H = 0.8 and 0.99 of the elastic
+    peak made Polonsky-Keer flip between all plastic and no contact before the
+    line-searched local step)."""
+    from roughcli.contact.areal import ArealOperator, areal_gap
+    from roughcli.solvers.areal import solve_areal
+
+    n = 64
+    dx = 1.0 / n
+    op = ArealOperator(n, n, dx, dx, E_PRIME)
+    gap = areal_gap(n, n, dx, dx, np.zeros((n, n)), 10.0, 10.0)
+    peak = float(solve_areal(op, gap, g0=-0.00625).pressure.max())
+    for share in (0.8, 0.99):
+        hardness = share * peak
+        sol = solve_areal(op, gap, g0=-0.00625, hardness=hardness)
+        assert sol.success, sol.message
+        near = (sol.pressure >= 0.99 * hardness) & (sol.pressure < hardness)
+        assert near.sum() >= 2
+        np.testing.assert_array_equal(sol.plastic, sol.pressure == hardness)
+        assert sol.plastic.sum() >= 10

@@ -6,7 +6,6 @@ lateral size and unit from the file itself, roughcontact must read the same grid
 size (1e-6 relative) and RMS height (1 %, both in mm). The expected values are computed
 here from SurfaceTopography's topography, never from roughcli. Files without lateral
 metadata are refused with one line naming the flag, and read right when it is given.
-The comparison table is printed by the last test (``pytest -s``; run the whole file).
 """
 
 from __future__ import annotations
@@ -24,7 +23,6 @@ ST = pytest.importorskip("SurfaceTopography", reason="needs the formats extra (S
 
 DATA = Path(__file__).parent / "data"
 TO_MM = {"m": 1e3, "mm": 1.0, "µm": 1e-3, "um": 1e-3, "nm": 1e-6}
-TABLE: list[tuple] = []
 
 # Files SurfaceTopography reads with sizes and unit from the file.
 WITH_METADATA = [
@@ -71,8 +69,6 @@ def test_same_as_surfacetopography(name, tmp_path):
         hm = read_heightmap(path, OPTIONS.get(name))
     z = hm.heights[hm.valid_mask]
     ours_sq = float(np.sqrt(np.mean((z - z.mean()) ** 2)))
-    TABLE.append((name, hm.metadata["reader"], f"{hm.heights.shape[0]}x{hm.heights.shape[1]}",
-                  f"{hm.dx:.6g}", f"{ours_sq:.5g}", f"{sq:.5g}"))
     assert hm.heights.shape == grid
     assert hm.dx == pytest.approx(dx, rel=1e-6)
     assert ours_sq == pytest.approx(sq, rel=0.01)
@@ -113,8 +109,6 @@ def test_point_lists_need_units_and_match(name):
     theirs = np.ma.filled(np.ma.masked_invalid(topo.heights()), np.nan).T * 1e-3  # [x, y] -> rows y
     np.testing.assert_array_equal(hm.heights, theirs)
     assert np.std(z) == pytest.approx(np.std(h), rel=0.01)
-    TABLE.append((name, hm.metadata["reader"], f"{hm.heights.shape[0]}x{hm.heights.shape[1]}",
-                  f"{hm.dx:.6g}", f"{np.std(z):.5g}", f"{np.std(h):.5g}"))
 
 
 def test_headerless_uniform_xz_is_read_with_units():
@@ -200,14 +194,3 @@ def test_no_import_warning_reaches_the_user(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1],
                          capture_output=True, text=True, check=True)
     assert "mpi4py" not in out.stderr, out.stderr
-
-
-def test_print_table():
-    if not TABLE:
-        pytest.skip("run with the parametrised comparisons")
-    head = ("file", "reader", "grid", "dx [mm]", "Sq ours [mm]", "Sq ST [mm]")
-    rows = [head, *TABLE]
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    print()
-    for r in rows:
-        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))

@@ -234,6 +234,15 @@ def test_friction_sign_mirrors_the_field():
     minus = subsurface_stress(x, p, z, poisson=NU, friction=-0.2)
     np.testing.assert_allclose(minus.sigma_x, plus.sigma_x[:, ::-1], atol=1e-9 * P0)
     np.testing.assert_allclose(minus.tau_xz, -plus.tau_xz[:, ::-1], atol=1e-9 * P0)
+    # the mirror alone holds for a sign flipped everywhere: pin the absolute direction.
+    # friction > 0 is a traction q = mu p in +x on the body (module doc): the surface
+    # shear is tau_xz = -q and the tensile peak sits at the trailing edge x = -b
+    # (Johnson 1985 Sec. 7.2: sigma_x = -p0 (sqrt(1 - x^2/b^2) + 2 mu x / b) inside)
+    top = subsurface_stress(x, p, np.array([0.0]), poisson=NU, friction=0.2)
+    np.testing.assert_allclose(top.tau_xz[0], -0.2 * p, atol=1e-9 * P0)
+    assert x[int(np.argmax(top.sigma_x[0]))] < -0.9 * B
+    assert top.sigma_x[0].max() > 0.3 * P0
+    assert top.sigma_x[0, x > 0].max() < 0.05 * P0  # the leading half stays compressive
 
 
 # --- depth helpers, scalars, errors -------------------------------------------------------

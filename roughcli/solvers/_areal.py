@@ -415,7 +415,17 @@ class ArealBackend:
                 viol = np.concatenate([cand, open_pl])
                 if not viol.size:
                     break
-                p[viol] = np.clip(p[viol] - (w[viol] + g0_cur) / k00, 0.0, h)
+                # a projected steepest-descent step with the exact line search: the local
+                # step -e / K_00 of every node at once overshoots by the sum of their
+                # interactions (the 3D kernel's off-diagonal mass dwarfs K_00), which made
+                # a capped displacement-controlled sphere flip between all-plastic and
+                # no-contact forever
+                d = np.zeros(n)
+                d[viol] = -(w[viol] + g0_cur)
+                kd = op.matvec(d.reshape(shape)).ravel()
+                curv = float(d @ kd)
+                alpha = float(d @ d) / curv if curv > 0 else 1.0 / k00
+                p[viol] = np.clip(p[viol] + alpha * d[viol], 0.0, h)
                 if load:
                     p = _rescale(p, target, h)
                 sup = np.flatnonzero(p)

@@ -6,97 +6,20 @@ The problem (SPEC Sec. 6) is the linear complementarity problem
 
 with the load equation h sum(p) = F added under load control (g0 is then unknown), or,
 with a hardness H (SPEC Sec. 10), its bounded form 0 <= p <= H with e >= 0 at p = 0,
-e = 0 for 0 < p < H and e <= 0 at p = H. The measurements behind the choices below,
-and what was tried and not kept, are in ``docs/solver.md`` with the commands that
-measure them.
+e = 0 for 0 < p < H and e <= 0 at p = H.
 
-Algorithm
----------
-*Outer loop: primal-dual active set* (PDAS), i.e. the semismooth Newton method for the
-complementarity function min(p, e) (Hintermueller, Ito & Kunisch 2002), on three
-disjoint sets: free I (p = 0 exactly), elastic contact A (e = 0) and, with a hardness,
-plastic P (p = H exactly). p_A solves the reduced system
+The outer loop is the primal-dual active set method (:meth:`FastBackend._pdas`, split
+into named steps below it) on three sets: free (p = 0), elastic contact A (e = 0) and
+plastic P (p = H). Each set update solves the reduced system on A -- by Cholesky for
+small sets, else by projected, preconditioned and deflated conjugate gradients with K
+applied by FFT -- at an inner tolerance that tightens stage by stage; large and
+load-controlled sections start from a coarse-to-fine solve. The answer returned has
+p = 0 exactly on the free nodes, p = H exactly on P, and is claimed converged only when
+the sets are stable and a freshly computed gap meets the tolerance.
 
-    K_AA p_A = -(g0 + gap + H K_AP 1)_A                       (displacement control)
-    K_AA p_A + g0 1 = -(gap + H K_AP 1)_A,  h 1^T p_A = F - h H |P|   (load control),
-
-i.e. the elastic reduced system with the plastic nodes' displacement (one FFT product)
-added to the gap. The next sets: A nodes with p < 0 go to I, with p > H to P; I nodes
-that penetrate (e < 0) and P nodes that would open (e > 0) go to A. When no set
-changes, every node meets its own condition *exactly* up to the accuracy of the reduced
-solve, which is driven below ``tol`` times the interference scale (the quantity
-:func:`._common.check_solution` tests). There is no penalty, smoothing or
-interior-point parameter, so no residual pressure is left on free nodes. PDAS converges
-locally superlinearly (it is a Newton method); a few set updates suffice from the
-coarse-to-fine start below. A repeated set (a cycle, possible because K is not an
-M-matrix) is broken by applying only the larger half of the violations; after
-``_MAX_CYCLE_BREAKS`` repeats, by changing only the single largest violator per update
-(a safe, slow step), and the result's message says so. Under load control A is never
-left empty (its equation fixes g0): a free node or a plastic node rejoins it.
-
-*Reduced solves.* Small sets (|A| <= ``_DENSE_MAX``) are solved directly: K_AA is
-gathered from the first column of K (K is Toeplitz, K_ij = k_|i-j|) and Cholesky
-factorised. Larger sets are solved by preconditioned conjugate gradients (:func:`pcg`)
-in which K_AA is applied by zero-padded FFT and masking (O(n log n) per product, never
-a dense K). The preconditioner is the hypersingular operator -- the Fourier multiplier
-E'|k|/4, the inverse of the half-space symbol 4/(E'|k|) -- applied by FFT on the full
-grid and restricted to A; its discrete form (E'/4)(2/h)|sin(kh/2)| has a smooth kernel
-~ -1/(4d^2-1). This is operator preconditioning (Steinbach & Wendland 1998): the
-single-layer (logarithmic) and hypersingular operators have inverse orders. Restricted
-to a set of thousands of patches a few nodes wide it is too large on pressures that are
-smooth across patches (it sees a jump at every patch edge), so fragmented sets
-(>= ``_DEFLATE_PATCHES`` patches, grids of >= ``_DEFLATE_MIN`` nodes) get a *deflation*
-correction (Vollebregt 2014): with Z the indicators of A on blocks of s nodes (at most
-``_COARSE_BLOCKS`` blocks), E = Z^T K_AA Z and F = Z^T M_AA Z, the preconditioner
-P = M - theta M Z F^-1 Z^T M + gamma Z E^-1 Z^T gives the block-constant part to a
-coarse Cholesky solve. E and F are built from the Toeplitz columns (exact sums for
-neighbouring blocks, a second-order moment expansion for far ones: O(blocks^2 + n s));
-F's error ~1e-5, hence theta = 0.99 that keeps P positive definite. The load equation
-is kept exactly by projected PCG (Gould, Hribar & Nocedal 2001) with the
-preconditioner-weighted projection onto sum(p_A) = F/h; g0 is the multiplier. The PCG
-recurrences are guarded: d'Kd <= 0 or r'z <= 0 before convergence raise
-:class:`._common.SolverBreakdown` (an operator outside the solver's assumptions or a
-defect), never a division by zero.
-
-*Staged inner tolerance.* Early PDAS steps use a loose inner tolerance (``_LOOSE`` of
-the scale; only signs matter) and act only on violations beyond 10 times it; when none
-is left, or at most ``_FEW`` of the set changes, the tolerance tightens by ``_TIGHTEN``
-per stage down to ``_FINAL`` x ``tol`` (0.3 tol), so the marginal nodes near patch edges
-are decided by warm-started solves of moderate accuracy. Every acceptance test uses a
-freshly computed gap e = K p + g (one FFT product), not the CG recurrence; the final
-0.3 tol leaves the fresh check a margin (a fresh gap above tol only triggers another
-solve on the same set).
-
-*Coarse-to-fine start.* For large sections (and for every load-controlled section,
-which needs a first guess of g0), the problem is first solved on the grid of every
-second node (spacing 2h, recursively down to <= ``_COARSEST`` nodes); the coarse
-pressure, linearly interpolated, gives the fine grid's initial sets and warm start.
-Coarse levels are solved loosely and stop once at most ``_COARSE_FEW`` of their set
-would change; only the finest level's answer is ever returned. A caller's
-``initial_pressure`` (the previous step of a load sweep) replaces this start.
-
-*Zero interference scale.* A flat gap (g == const) has no interference depth and no
-spread: displacement control then has no contact (g0 > 0) or full contact (g0 < 0),
-and load control's first tolerance, before g0 is known, is taken from the mean
-pressure's compliance F/(n h) K_00 instead of a zero scale.
-
-Exactness and honesty: the answer returned has p = 0 exactly on I, p = H exactly on P,
-0 < p < H on A, and is claimed converged only if the final sets are stable and the
-fresh gap meets |e_A| <= tol * scale, e >= -tol * scale on I and e <= tol * scale on P
-(the common check repeats this). Otherwise ``converged=False`` with a message that
-names what was not met: the sets still changing (nodes added/removed by the last
-update) or the gap above tolerance.
-
-Complexity: O(n log n) per CG step and per set update (one more FFT per update when P
-is not empty), memory O(n) (plus O(|A|^2) for the direct path on small sets, 3 x 512^2
-doubles for deflation). BLAS threads: the dense paths go through OpenBLAS, whose
-spin-waiting threads slow millisecond factorisations on an oversubscribed machine; run
-sections with one BLAS thread per process (parallelism comes from the section pool).
-
-Boundaries: ``free`` (the main case) under displacement and load control. ``periodic``
-under load control only: the periodic symbol has no mean mode, so a prescribed g0 does
-not determine the pressure; displacement control with a periodic operator raises
-:class:`~roughcli.errors.ParameterError`.
+The algorithm in detail (each piece and why it is there), the measurements behind the
+constants, and what was tried and not kept are in ``docs/solver.md``, with the commands
+that measure them.
 
 References
 ----------
@@ -118,6 +41,7 @@ Wear 231(2), 206-219. doi:10.1016/S0043-1648(99)00113-1 (the unpreconditioned ba
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
@@ -287,8 +211,8 @@ class FastBackend:
             p_start, g0_start = None, g0
         out = self._pdas(self._levels[0], gap, g0_start, fh, p_start, self.tol,
                          self.max_iter, final=True)
-        p, g0_out, converged, outer, message = out
-        return BackendResult(p, float(g0_out), converged, outer, message)
+        return BackendResult(out.pressure, float(out.g0), out.converged, out.updates,
+                             out.message)
 
     def frozen_set_stiffness(self, contact_mask: np.ndarray,
                              plastic: np.ndarray | None = None) -> float:
@@ -356,8 +280,9 @@ class FastBackend:
         else:
             p0, g00 = None, g0
         fh_c = None if fh is None else fh / 2.0  # same force, spacing 2h
-        p_c, g0_c, _, _, _ = self._pdas(grid, gap_c, g00, fh_c, p0, _COARSE_TOL,
-                                        _COARSE_MAX_ITER, final=False)
+        coarse = self._pdas(grid, gap_c, g00, fh_c, p0, _COARSE_TOL, _COARSE_MAX_ITER,
+                            final=False)
+        p_c, g0_c = coarse.pressure, coarse.g0
         # Linear interpolation: fine node 2i = coarse i, 2i+1 = mean of i and i+1.
         p_f = np.empty(n_fine)
         p_f[0::2] = p_c[: (n_fine + 1) // 2]
@@ -369,152 +294,77 @@ class FastBackend:
         odd[np.minimum(p_c, nxt)[: odd.size] <= 0] = 0.0
         return p_f, (g0 if fh is None else g0_c)
 
-    def _pdas(self, grid: _Grid, gap, g0, fh, p_start, tol, max_iter, *, final):
-        """Primal-dual active set on one grid. Returns p, g0, converged, iterations, msg.
+    def _pdas(self, grid: _Grid, gap, g0, fh, p_start, tol, max_iter, *,
+              final) -> PdasResult:
+        """Primal-dual active set on one grid (docs/solver.md, "Outer loop").
 
         Three disjoint sets: ``active`` (elastic contact, e = 0), ``plastic`` (p = H,
-        only with a hardness) and the rest (free, p = 0).
+        only with a hardness) and the rest (free, p = 0). Each update: a reduced solve on
+        the sets (:meth:`_capped_solve`), the fresh gap, the violations (loose while the
+        inner tolerance is staged, :class:`_Stages`; exact after), and the next sets
+        (:func:`_next_sets`, with a repeated set broken by :func:`_break_cycle`).
         """
         n = gap.size
-        load = fh is not None
         hard = self.hardness
-        plastic = np.zeros(n, dtype=bool)
-        if p_start is not None and np.any(p_start > 0):
-            if hard is not None:
-                plastic = p_start >= hard
-            active = (p_start > 0) & ~plastic
-            p = np.where(plastic, hard if hard is not None else 0.0, p_start)
-        elif not load:
-            active = (g0 + gap) < 0
-            p = np.zeros(n)
-        else:
-            active = _local_guess(gap, fh, float(grid.column[0]))
-            p = np.zeros(n)
-        if not load and not active.any() and not plastic.any():
-            active = (g0 + gap) < 0
-        loose = True  # inexact inner solves while the set still changes a lot
-        # Relative inner tolerance: coarse levels tol; the finest level starts at _LOOSE
-        # and tightens geometrically (stage by stage, by _TIGHTEN) to _FINAL x tol.
-        rel = tol if not final else max(_FINAL * tol, _LOOSE)
-        stage_steps = 0  # set updates in the current loose stage
+        active, plastic, p = _initial_sets(gap, g0, fh, p_start, hard, float(grid.column[0]))
+        stages = _Stages(tol, final)
         k00 = max(float(grid.column[0]), np.finfo(float).tiny)
         seen: set[bytes] = set()
         cycles = 0  # repeated sets met on this grid
         note = ""  # what the returned result should say besides "converged"
         residual = thr = math.inf
         changed = None  # (added, removed) by the last set update
-        no_violation = np.zeros(n, dtype=bool)
-        if load and not active.any():
-            active, plastic = _restore_active(active, plastic, gap, fh, hard)
         for outer in range(1, max_iter + 1):
             scale = _scale(g0 if g0 is not None else -float(np.min(gap)), gap)
             if g0 is None and scale <= np.finfo(float).tiny:
                 # flat gap, g0 still unknown: the compliance of the mean pressure
                 scale = fh / n * k00
-            inner_tol = (rel if loose or not final else _FINAL * tol) * scale
+            inner_tol = stages.inner_tol(tol) * scale
             p, g0 = self._capped_solve(grid, gap, g0, fh, active, plastic, p, inner_tol)
             e = grid.matvec(p) + g0 + gap  # fresh gap, not the CG recurrence
             thr = tol * _scale(g0, gap)
-            free = ~active & ~plastic
-            residual = max(float(np.max(np.abs(e[active]))) if active.any() else 0.0,
-                           float(max(0.0, np.max(np.where(free, -e, 0.0)))),
-                           float(max(0.0, np.max(e[plastic]))) if plastic.any() else 0.0)
-            if loose and stage_steps < _LOOSE_STEPS:
+            residual = _residual(e, active, plastic)
+            if stages.loose_step():
                 # Inexact solve: act only on violations larger than its accuracy; when
-                # only marginal nodes are left, tighten the solve (by _TIGHTEN, down to
-                # _FINAL tol) and decide the next band of them.
-                band = 10.0 * inner_tol
-                negative = active & (p <= -band / k00)
-                penetrating = free & (e < -band)
-                if hard is None:
-                    over = unloading = no_violation
-                else:
-                    over = active & (p >= hard + band / k00)
-                    unloading = plastic & (e > band)
-                count = (np.count_nonzero(negative) + np.count_nonzero(penetrating)
-                         + np.count_nonzero(over) + np.count_nonzero(unloading))
+                # only marginal nodes are left, tighten the solve and decide the next band.
+                viol = _Violations.beyond(p, e, active, plastic, hard,
+                                          band=10.0 * inner_tol, k00=k00)
+                count = viol.count()
                 if count == 0:
                     if not final:  # a coarse level only gives the start: good enough
-                        return _clip(p, hard), g0, True, outer, ""
+                        return PdasResult(_clip(p, hard), g0, True, outer)
                     if residual <= thr and not (active & (p <= 0)).any() and not (
                             hard is not None and (active & (p > hard * _ROUND)).any()):
-                        return _clip(p, hard), g0, True, outer, note
-                    rel = max(rel * _TIGHTEN, _FINAL * tol)
-                    loose = rel > _FINAL * tol
-                    stage_steps = 0
+                        return PdasResult(_clip(p, hard), g0, True, outer, note)
+                    stages.tighten()
                     changed = None
                     continue
-                stage_steps += 1
+                stages.count_step()
                 few = count <= (_FEW if final else _COARSE_FEW) * np.count_nonzero(active)
                 if few and not final:  # the fine level decides these few nodes anyway
-                    return _clip(p, hard), g0, True, outer, ""
+                    return PdasResult(_clip(p, hard), g0, True, outer)
                 if few:  # apply them and tighten at once (saves a solve per stage)
-                    rel = max(rel * _TIGHTEN, _FINAL * tol)
-                    loose = rel > _FINAL * tol
-                    stage_steps = 0
+                    stages.tighten()
             else:
-                loose = False
-                negative = active & (p <= 0)
-                penetrating = free & (e < -0.5 * thr)
-                if hard is None:
-                    over = unloading = no_violation
-                else:
-                    # round-off above H: the node sits at H with e = 0, valid for
-                    # either set (load = H h x integer makes this the answer)
-                    over = active & (p > hard * _ROUND)
-                    unloading = plastic & (e > 0.5 * thr)
-                if not (negative.any() or penetrating.any() or over.any()
-                        or unloading.any()):
+                stages.loose = False
+                viol = _Violations.exact(p, e, active, plastic, hard, thr)
+                if not viol.any():
                     if residual <= thr:
-                        return _clip(p, hard), g0, True, outer, note
+                        return PdasResult(_clip(p, hard), g0, True, outer, note)
                     changed = None
                     continue  # right set, solve not yet accurate enough: refine
             key = np.packbits(active).tobytes() + np.packbits(plastic).tobytes()
             if key in seen and not final:  # coarse level cycling on marginal nodes
-                return _clip(p, hard), g0, False, outer, ""
+                return PdasResult(_clip(p, hard), g0, False, outer)
             if key in seen:  # a cycle (K is not an M-matrix): apply fewer violations
                 cycles += 1
-                viol = np.where(negative, -p * k00, 0.0)
-                viol = np.maximum(viol, np.where(penetrating, -e, 0.0))
-                if hard is not None:
-                    viol = np.maximum(viol, np.where(over, (p - hard) * k00, 0.0))
-                    viol = np.maximum(viol, np.where(unloading, e, 0.0))
-                if cycles <= _MAX_CYCLE_BREAKS:  # the larger half of the violations
-                    big = viol >= 0.5 * viol.max()
-                else:  # safe step: the single largest violator only
-                    big = np.zeros(n, dtype=bool)
-                    big[int(np.argmax(viol))] = True
-                    note = (f"the set cycled {cycles} times; past {_MAX_CYCLE_BREAKS} "
-                            f"repeats the solver changed one node per update")
-                negative &= big
-                penetrating &= big
-                over &= big
-                unloading &= big
+                viol, why = _break_cycle(viol, p, e, hard, k00, cycles)
+                note = why or note
             seen.add(key)
-            changed = (int(np.count_nonzero(penetrating) + np.count_nonzero(unloading)),
-                       int(np.count_nonzero(negative) + np.count_nonzero(over)))
-            active = (active & ~negative & ~over) | penetrating | unloading
-            plastic = (plastic & ~unloading) | over
-            p = np.where(active | plastic, p, 0.0)
-            if plastic.any():
-                p[plastic] = hard
-            if not active.any():
-                if load:
-                    active, plastic = _restore_active(active, plastic, e, fh, hard)
-                    p[active] = 0.0
-                elif not plastic.any():
-                    active = e < 0
-        updates = f"{max_iter} set update{'s' if max_iter != 1 else ''}"
-        if changed is not None:
-            message = (f"fast solver stopped after {updates}: the contact set was still "
-                       f"changing ({changed[0]} node(s) added, {changed[1]} removed in the "
-                       f"last update); raise max_iter")
-        else:
-            message = (f"fast solver stopped after {updates}: the gap on the contact set "
-                       f"was still {residual:.3g} mm, above the tolerance {thr:.3g} mm")
-        if note:
-            message = f"{message}; {note}"
-        return p, g0, False, max_iter, message
+            changed = viol.changes()
+            active, plastic, p = _next_sets(active, plastic, p, e, viol, fh, hard)
+        return PdasResult(p, g0, False, max_iter,
+                          _stopped_message(max_iter, changed, residual, thr, note))
 
     def _capped_solve(self, grid: _Grid, gap, g0, fh, active, plastic, p, inner_tol):
         """Reduced solve on ``active`` with p = H fixed on ``plastic``.
@@ -543,6 +393,185 @@ class FastBackend:
                     self._factor = (idx, out[2])
                 return out[0], out[1]
         return _pcg_solve(grid, gap, g0, fh, idx, p, inner_tol)
+
+
+
+# ---------------------------------------------------------------- PDAS steps
+@dataclass(frozen=True)
+class PdasResult:
+    """What one PDAS run on one grid returns (docs/solver.md, "Exactness and honesty").
+
+    Attributes
+    ----------
+    pressure : ndarray, shape (n,) [MPa]
+    g0 : float [mm]
+    converged : bool
+    updates : int
+        Set updates taken on this grid.
+    message : str
+        Why it stopped unconverged, or a note on a converged answer (cycles broken).
+    """
+
+    pressure: np.ndarray
+    g0: float
+    converged: bool
+    updates: int
+    message: str = ""
+
+
+class _Stages:
+    """The staged inner tolerance (docs/solver.md, "Staged inner tolerance").
+
+    The finest level starts at ``_LOOSE`` and tightens by ``_TIGHTEN`` per stage to
+    ``_FINAL`` x tol; a stage takes at most ``_LOOSE_STEPS`` inexact set updates.
+    Coarse levels solve at tol throughout.
+    """
+
+    def __init__(self, tol: float, final: bool):
+        self.tol = tol
+        self.final = final
+        self.rel = tol if not final else max(_FINAL * tol, _LOOSE)
+        self.loose = True  # inexact inner solves while the set still changes a lot
+        self.steps = 0  # set updates in the current loose stage
+
+    def inner_tol(self, tol: float) -> float:
+        """Relative inner tolerance of the next reduced solve."""
+        return self.rel if self.loose or not self.final else _FINAL * tol
+
+    def loose_step(self) -> bool:
+        return self.loose and self.steps < _LOOSE_STEPS
+
+    def count_step(self) -> None:
+        self.steps += 1
+
+    def tighten(self) -> None:
+        self.rel = max(self.rel * _TIGHTEN, _FINAL * self.tol)
+        self.loose = self.rel > _FINAL * self.tol
+        self.steps = 0
+
+
+@dataclass(frozen=True)
+class _Violations:
+    """Nodes whose condition fails: negative and over-H contact, penetrating free nodes,
+    opening plastic nodes (boolean masks of shape (n,))."""
+
+    negative: np.ndarray
+    penetrating: np.ndarray
+    over: np.ndarray
+    unloading: np.ndarray
+
+    @classmethod
+    def beyond(cls, p, e, active, plastic, hard, *, band: float, k00: float):
+        """Violations larger than ``band`` [mm] (the accuracy of an inexact solve)."""
+        free = ~active & ~plastic
+        none = np.zeros(p.size, dtype=bool)
+        return cls(active & (p <= -band / k00), free & (e < -band),
+                   none if hard is None else active & (p >= hard + band / k00),
+                   none if hard is None else plastic & (e > band))
+
+    @classmethod
+    def exact(cls, p, e, active, plastic, hard, thr: float):
+        """Every violation (the gap ones beyond half the acceptance threshold)."""
+        free = ~active & ~plastic
+        none = np.zeros(p.size, dtype=bool)
+        # round-off above H: the node sits at H with e = 0, valid for either set (load
+        # = H h x integer makes this the answer)
+        return cls(active & (p <= 0), free & (e < -0.5 * thr),
+                   none if hard is None else active & (p > hard * _ROUND),
+                   none if hard is None else plastic & (e > 0.5 * thr))
+
+    def count(self) -> int:
+        return int(sum(np.count_nonzero(m) for m in
+                       (self.negative, self.penetrating, self.over, self.unloading)))
+
+    def any(self) -> bool:
+        return bool(self.negative.any() or self.penetrating.any() or self.over.any()
+                    or self.unloading.any())
+
+    def only(self, mask: np.ndarray) -> _Violations:
+        return _Violations(self.negative & mask, self.penetrating & mask, self.over & mask,
+                           self.unloading & mask)
+
+    def changes(self) -> tuple[int, int]:
+        """(nodes added to the contact set, nodes removed) by applying them."""
+        return (int(np.count_nonzero(self.penetrating) + np.count_nonzero(self.unloading)),
+                int(np.count_nonzero(self.negative) + np.count_nonzero(self.over)))
+
+
+def _initial_sets(gap, g0, fh, p_start, hard, k00):
+    """(active, plastic, p) to start from: a warm or coarse start's sets, else the
+    interfering nodes (displacement control) or a local guess (load control)."""
+    n = gap.size
+    load = fh is not None
+    plastic = np.zeros(n, dtype=bool)
+    if p_start is not None and np.any(p_start > 0):
+        if hard is not None:
+            plastic = p_start >= hard
+        active = (p_start > 0) & ~plastic
+        p = np.where(plastic, hard if hard is not None else 0.0, p_start)
+    elif not load:
+        active = (g0 + gap) < 0
+        p = np.zeros(n)
+    else:
+        active = _local_guess(gap, fh, k00)
+        p = np.zeros(n)
+    if not load and not active.any() and not plastic.any():
+        active = (g0 + gap) < 0
+    if load and not active.any():
+        active, plastic = _restore_active(active, plastic, gap, fh, hard)
+    return active, plastic, p
+
+
+def _residual(e, active, plastic) -> float:
+    """Largest violated gap condition [mm]: |e| on A, penetration on I, opening on P."""
+    free = ~active & ~plastic
+    return max(float(np.max(np.abs(e[active]))) if active.any() else 0.0,
+               float(max(0.0, np.max(np.where(free, -e, 0.0)))),
+               float(max(0.0, np.max(e[plastic]))) if plastic.any() else 0.0)
+
+
+def _break_cycle(viol: _Violations, p, e, hard, k00, cycles: int):
+    """A repeated set: keep the larger half of the violations (after
+    ``_MAX_CYCLE_BREAKS`` repeats only the single largest). Returns (violations, note)."""
+    size = np.where(viol.negative, -p * k00, 0.0)
+    size = np.maximum(size, np.where(viol.penetrating, -e, 0.0))
+    if hard is not None:
+        size = np.maximum(size, np.where(viol.over, (p - hard) * k00, 0.0))
+        size = np.maximum(size, np.where(viol.unloading, e, 0.0))
+    if cycles <= _MAX_CYCLE_BREAKS:
+        return viol.only(size >= 0.5 * size.max()), ""
+    big = np.zeros(p.size, dtype=bool)
+    big[int(np.argmax(size))] = True
+    return viol.only(big), (f"the set cycled {cycles} times; past {_MAX_CYCLE_BREAKS} "
+                            f"repeats the solver changed one node per update")
+
+
+def _next_sets(active, plastic, p, e, viol: _Violations, fh, hard):
+    """Apply the violations: (active, plastic, p) of the next update."""
+    active = (active & ~viol.negative & ~viol.over) | viol.penetrating | viol.unloading
+    plastic = (plastic & ~viol.unloading) | viol.over
+    p = np.where(active | plastic, p, 0.0)
+    if plastic.any():
+        p[plastic] = hard
+    if not active.any():
+        if fh is not None:
+            active, plastic = _restore_active(active, plastic, e, fh, hard)
+            p[active] = 0.0
+        elif not plastic.any():
+            active = e < 0
+    return active, plastic, p
+
+
+def _stopped_message(max_iter, changed, residual, thr, note) -> str:
+    updates = f"{max_iter} set update{'s' if max_iter != 1 else ''}"
+    if changed is not None:
+        message = (f"fast solver stopped after {updates}: the contact set was still "
+                   f"changing ({changed[0]} node(s) added, {changed[1]} removed in the "
+                   f"last update); raise max_iter")
+    else:
+        message = (f"fast solver stopped after {updates}: the gap on the contact set "
+                   f"was still {residual:.3g} mm, above the tolerance {thr:.3g} mm")
+    return f"{message}; {note}" if note else message
 
 
 def _clip(p, hard):
