@@ -36,12 +36,17 @@ demo: $(STAMP)
 figures: demo
 	cp $(OUT)/section.png $(OUT)/overview.png $(OUT)/sweep.png $(OUT)/areal.png docs/img/
 
+# The suite on both cores (pytest-xdist; a file's tests stay on one worker, so module
+# fixtures are built once). TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 # Everything, the slow hostile-input cases included (pyproject's addopts skip them).
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ""
+	$(PYTEST) -m ""
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_solvers.py

@@ -207,6 +207,12 @@ class Cli:
     def __call__(self, *args, **kwargs):
         return self.runner.invoke(self.app, [str(a) for a in args], **kwargs)
 
+    def ok(self, *args, **kwargs):
+        """As calling it, and assert exit 0 (the message is the command's stderr)."""
+        result = self(*args, **kwargs)
+        assert result.exit_code == 0, stderr_of(result)
+        return result
+
     def new_files(self, before: set) -> set:
         """Files that appeared in the folder since ``before`` (a set of names)."""
         return {p.name for p in self.folder.iterdir()} - before
@@ -217,6 +223,33 @@ def cli(runner, tmp_path, monkeypatch) -> Cli:
     """In-process CLI in ``tmp_path`` (the default output ``<stem>.contact.nc`` lands there)."""
     monkeypatch.chdir(tmp_path)
     return Cli(runner, tmp_path)
+
+
+def invoke(*args, **kwargs):
+    """``roughcontact ARGS`` in process (Typer's CliRunner); each argument str()-ed.
+
+    The one way the tests run the CLI in process (the ``cli`` fixture adds a working
+    folder); subprocess runs of the installed script live in the tests that need them.
+    """
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args], **kwargs)
+
+
+def solve_to(args, out: Path, *extra) -> Path:
+    """``roughcontact solve ARGS -o OUT -q --overwrite EXTRA``; asserts exit 0; OUT."""
+    result = invoke("solve", *args, "-o", out, "-q", "--overwrite", *extra)
+    assert result.exit_code == 0, stderr_of(result)
+    return Path(out)
+
+
+def solve(args, folder: Path, name: str = "out.nc", *extra):
+    """:func:`solve_to` into ``folder / name``, the result loaded (file closed)."""
+    import xarray as xr
+
+    return xr.load_dataset(solve_to(args, Path(folder) / name, *extra), engine="h5netcdf")
 
 
 def stderr_of(result) -> str:

@@ -43,15 +43,9 @@ def _open(path):
         return ds.load()
 
 
-def _solve(cli, *args):
-    res = cli("solve", *args, "--quiet")
-    assert res.exit_code == 0, stderr_of(res)
-    return res
-
-
 def test_load_control_layout_and_force(cli, map64, tmp_path):
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "-o", out)
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "-o", out)
     ds = _open(out)
     assert ds.attrs["mode"] == "areal"
     assert dict(ds.sizes) == {"y": NY, "x": NX}
@@ -91,7 +85,7 @@ def test_cli_matches_a_direct_solve_areal_call(cli, map64, tmp_path):
     from roughcli.solvers.areal import solve_areal
 
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "--radius2", 500, "-o", out)
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "--radius2", 500, "-o", out)
     ds = _open(out)
     z = small_heights_um(NY, NX) * 1e-3  # mm
     yy, xx = np.meshgrid(np.arange(NY) * DY, np.arange(NX) * DX, indexing="ij")
@@ -119,7 +113,7 @@ def test_areal_filter_is_the_iso_areal_gaussian_of_the_form_removed_map(cli, map
 
     lc = 0.16  # mm: 16 x-pixels, 8 y-pixels
     out = tmp_path / "f.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "--radius2", 500,
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "--radius2", 500,
            "--lambda-c", lc, "-o", out)
     ds = _open(out)
     z = small_heights_um(NY, NX) * 1e-3
@@ -152,7 +146,7 @@ def test_areal_filter_is_the_iso_areal_gaussian_of_the_form_removed_map(cli, map
 
 def test_displacement_control(cli, map64, tmp_path):
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--g0", "2e-4", "-o", out)
+    cli.ok("solve", map64, "--areal", "--g0", "2e-4", "-o", out)
     ds = _open(out)
     assert ds.attrs["control"] == "displacement"
     assert float(ds["g0"]) == 2e-4
@@ -169,8 +163,8 @@ def test_displacement_control(cli, map64, tmp_path):
 
 def test_radius_y_lowers_the_force_at_the_same_approach(cli, map64, tmp_path):
     """A counter-body curved in y too (a sphere) moves away from the outer rows: less force."""
-    _solve(cli, map64, "--areal", "--g0", "2e-4", "--radius2", 50, "-o", tmp_path / "cyl.nc")
-    _solve(cli, map64, "--areal", "--g0", "2e-4", "--radius2", 50, "--radius-y2", 50,
+    cli.ok("solve", map64, "--areal", "--g0", "2e-4", "--radius2", 50, "-o", tmp_path / "cyl.nc")
+    cli.ok("solve", map64, "--areal", "--g0", "2e-4", "--radius2", 50, "--radius-y2", 50,
            "-o", tmp_path / "sph.nc")
     cyl, sph = _open(tmp_path / "cyl.nc"), _open(tmp_path / "sph.nc")
     assert sph.attrs["reduced_radius_y_mm"] == "50.0" and cyl.attrs["reduced_radius_y_mm"] == "inf"
@@ -179,7 +173,7 @@ def test_radius_y_lowers_the_force_at_the_same_approach(cli, map64, tmp_path):
 
 def test_sections_next_to_the_areal_solve(cli, map64, tmp_path):
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.2,0.4", "-o", out)
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.2,0.4", "-o", out)
     ds = _open(out)
     assert ds.sizes["section"] == 3
     assert list(ds["section_y"].values) == [0.0, 0.2, 0.4]
@@ -197,7 +191,7 @@ def test_sections_next_to_the_areal_solve(cli, map64, tmp_path):
                                rtol=1e-12)
     # the same row through the section mode gives the same section (second path)
     sec = tmp_path / "s.nc"
-    _solve(cli, map64, "--sections", "0.2", "--load", PBAR * LENGTH, "-o", sec)
+    cli.ok("solve", map64, "--sections", "0.2", "--load", PBAR * LENGTH, "-o", sec)
     s = _open(sec)
     assert float(s["max_pressure"][0]) == pytest.approx(float(ds["section_max_pressure"][1]),
                                                         rel=1e-9)
@@ -206,7 +200,7 @@ def test_sections_next_to_the_areal_solve(cli, map64, tmp_path):
 
 def test_section_mode_accepts_mean_pressure(cli, map64, tmp_path):
     out = tmp_path / "s.nc"
-    _solve(cli, map64, "--sections", "0,0.3", "--mean-pressure", PBAR, "-o", out)
+    cli.ok("solve", map64, "--sections", "0,0.3", "--mean-pressure", PBAR, "-o", out)
     assert list(_open(out)["row"].values) == [0, 15]
     ds = _open(out)
     np.testing.assert_allclose(ds["force"].values, PBAR * LENGTH, rtol=1e-9)
@@ -217,7 +211,7 @@ def test_mean_pressure_from_the_config(cli, map64, tmp_path):
     cfg = tmp_path / "run.toml"
     cfg.write_text("[loading]\nmean_pressure = 10.0\n[body2]\nradius = 500.0\nradius_y = 500.0\n")
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--config", cfg, "-o", out)
+    cli.ok("solve", map64, "--areal", "--config", cfg, "-o", out)
     ds = _open(out)
     assert float(ds["force"]) == pytest.approx(PBAR * AREA, rel=1e-9)
     assert ds.attrs["radius_y2_mm"] == "500.0"
@@ -276,13 +270,13 @@ def test_memory_budget(cli, map64, tmp_path):
              "about 57 x 57 points")  # floor(sqrt(1 MiB / 320 B)) = floor(57.2)
     _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "201.2"],
              "crop the map to at most about 62 x 62 points")  # sqrt(1.2 MiB / 320 B) = 62.7
-    _solve(cli, map64, "--areal", "--mean-pressure", "10", "--memory-budget", "202",
+    cli.ok("solve", map64, "--areal", "--mean-pressure", "10", "--memory-budget", "202",
            "-o", tmp_path / "ok.nc")
 
 
 def test_summary_csv_and_json_parse_back(cli, map64, tmp_path):
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4", "-o", out)
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4", "-o", out)
     ds = _open(out)
     res = cli("summary", out, "--format", "csv")
     assert res.exit_code == 0, stderr_of(res)
@@ -303,7 +297,7 @@ def test_summary_csv_and_json_parse_back(cli, map64, tmp_path):
     assert [s["row"] for s in payload["sections"]] == [0, 20]
     # solve --summary csv prints the same
     again = cli("solve", map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4",
-                "-o", tmp_path / "b.nc", "--summary", "csv")
+                "-o", tmp_path / "b.nc", "--format", "csv")
     assert list(csv.DictReader(io.StringIO(again.stdout)))[0]["force"] == rows[0]["force"]
     table = cli("summary", out)
     assert table.exit_code == 0
@@ -316,7 +310,7 @@ def test_plot_of_an_areal_result(cli, map64, tmp_path):
     from roughcli.plots.areal import areal_figure
 
     out = tmp_path / "a.nc"
-    _solve(cli, map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4", "-o", out)
+    cli.ok("solve", map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4", "-o", out)
     png = tmp_path / "a.png"
     res = cli("plot", out, "-o", png, "-q")
     assert res.exit_code == 0, stderr_of(res)

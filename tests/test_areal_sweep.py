@@ -13,12 +13,10 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import rough_map_um, stderr_of, write_h5
-from typer.testing import CliRunner
+from conftest import invoke, rough_map_um, stderr_of, write_h5
 
 E_PRIME = 210e3 / (1 - 0.3**2)  # MPa: steel on steel, E' = 2 / (2 (1 - nu^2) / E)
 E_STAR = E_PRIME / 2
-runner = CliRunner()
 
 
 def _rough(n=48, dx=0.01, radius=50.0):
@@ -135,12 +133,6 @@ def test_areal_rms_slope_of_a_plane():
 
 # --- CLI --------------------------------------------------------------------------------
 
-def _cli(*args):
-    from roughcli.cli import app
-
-    return runner.invoke(app, [str(a) for a in args])
-
-
 @pytest.fixture
 def small_map(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -148,7 +140,7 @@ def small_map(tmp_path, monkeypatch):
 
 
 def test_cli_areal_sweep_end_to_end(small_map, tmp_path):
-    res = _cli("sweep", small_map, "--areal", "--mean-pressures", "1:100:log5",
+    res = invoke("sweep", small_map, "--areal", "--mean-pressures", "1:100:log5",
                "--radius2", 5, "--radius-y2", 5, "-q")
     assert res.exit_code == 0, stderr_of(res)
     out = tmp_path / "m.sweep.nc"
@@ -168,21 +160,21 @@ def test_cli_areal_sweep_end_to_end(small_map, tmp_path):
         assert math.isfinite(float(ds["kappa"])) and float(ds["rms_slope"]) > 0
         force = ds["force"].values.copy()
         stiffness = ds["stiffness"].values.copy()
-    res = _cli("summary", out, "--format", "csv")
+    res = invoke("summary", out, "--format", "csv")
     assert res.exit_code == 0, stderr_of(res)
     rows = list(csv.DictReader(io.StringIO(res.stdout)))
     assert len(rows) == 5
     np.testing.assert_allclose([float(r["force"]) for r in rows], force, rtol=1e-12)
     np.testing.assert_allclose([float(r["stiffness"]) for r in rows], stiffness, rtol=1e-12)
-    res = _cli("summary", out, "--format", "json")
+    res = invoke("summary", out, "--format", "json")
     assert res.exit_code == 0 and '"stiffness": "N/mm"' in res.stdout
-    res = _cli("plot", out)
+    res = invoke("plot", out)
     assert res.exit_code == 0, stderr_of(res)
     assert (tmp_path / "m.sweep.png").stat().st_size > 0
 
 
 def test_cli_areal_sweep_approaches_with_hardness(small_map, tmp_path):
-    res = _cli("sweep", small_map, "--areal", "--approaches", "-0.0005,-0.001",
+    res = invoke("sweep", small_map, "--areal", "--approaches", "-0.0005,-0.001",
                "--radius2", 5, "--radius-y2", 5, "--hardness", 3000, "-q")
     assert res.exit_code == 0, stderr_of(res)
     with xr.open_dataset(tmp_path / "m.sweep.nc") as ds:
@@ -201,7 +193,7 @@ def test_cli_areal_sweep_approaches_with_hardness(small_map, tmp_path):
     (["--areal"], "exactly one of --mean-pressures"),
 ])
 def test_cli_areal_sweep_refusals(small_map, tmp_path, args, message):
-    res = _cli("sweep", small_map, *args)
+    res = invoke("sweep", small_map, *args)
     err = stderr_of(res).strip()
     assert res.exit_code == 2, err
     assert len(err.splitlines()) == 1 and message in err, err

@@ -35,7 +35,7 @@ def run(*args, cwd, shell_tail=None):
 
 
 def test_summary_csv_in_a_shell_pipeline(tmp_path):
-    proc = run("solve", *LINER, "-o", "liner.nc", "--summary", "csv", "-q", cwd=tmp_path,
+    proc = run("solve", *LINER, "-o", "liner.nc", "--format", "csv", "-q", cwd=tmp_path,
                shell_tail="head -n 3")
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
@@ -51,7 +51,7 @@ def test_summary_csv_in_a_shell_pipeline(tmp_path):
 
 
 def test_stdout_holds_only_csv_and_the_table_goes_to_stderr(tmp_path):
-    proc = run("solve", *WAVY, "-o", "w.nc", "--summary", "csv", cwd=tmp_path)
+    proc = run("solve", *WAVY, "-o", "w.nc", "--format", "csv", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.reader(io.StringIO(proc.stdout)))
     with xr.open_dataset(tmp_path / "w.nc", engine="h5netcdf") as ds:
@@ -68,7 +68,7 @@ def test_stdout_holds_only_csv_and_the_table_goes_to_stderr(tmp_path):
 
 
 def test_summary_json_on_stdout_parses_whole(tmp_path):
-    proc = run("solve", *WAVY, "-o", "w.nc", "--summary", "json", "-q", cwd=tmp_path)
+    proc = run("solve", *WAVY, "-o", "w.nc", "--format", "json", "-q", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)
     assert payload["sections"][0]["force"] == pytest.approx(856.7, rel=1e-3)
@@ -78,14 +78,14 @@ def test_summary_json_on_stdout_parses_whole(tmp_path):
 
 
 def test_quiet_with_no_summary_prints_nothing(tmp_path):
-    proc = run("solve", *WAVY, "-o", "w.nc", "--summary", "none", "-q", cwd=tmp_path)
+    proc = run("solve", *WAVY, "-o", "w.nc", "-q", cwd=tmp_path)
     assert proc.returncode == 0
     assert proc.stdout == "" and proc.stderr == ""
     assert (tmp_path / "w.nc").exists()
 
 
 def test_dash_output_is_refused_before_any_work(tmp_path):
-    proc = run("solve", *WAVY, "-o", "-", "--summary", "csv", cwd=tmp_path)
+    proc = run("solve", *WAVY, "-o", "-", "--format", "csv", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip() == (
@@ -96,7 +96,7 @@ def test_dash_output_is_refused_before_any_work(tmp_path):
 
 def test_strict_exits_1_when_a_section_fails(tmp_path):
     # one iteration of Clarabel cannot solve the wavy profile: an honest failure
-    args = ("solve", *WAVY, "--solver", "clarabel", "--max-iter", "1", "--summary", "csv")
+    args = ("solve", *WAVY, "--solver", "clarabel", "--max-iter", "1", "--format", "csv")
     proc = run(*args, "-o", "a.nc", cwd=tmp_path)
     assert proc.returncode == 0  # recorded, the run goes on
     assert "1 of 1 sections failed" in proc.stderr
@@ -118,7 +118,7 @@ def test_strict_exits_0_when_every_section_converges(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["solve", "missing.h5"], "input file 'missing.h5' does not exist"),
     (["solve", *WAVY, "--g0", "0.1", "--load", "10"], "give only one of --g0 (mm) and --load"),
-    (["solve", *WAVY, "--summary", "xml"], "Invalid value for '--summary'"),
+    (["solve", *WAVY, "--format", "xml"], "Invalid value for '--format'"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message):
     proc = run(*args, cwd=tmp_path)

@@ -123,13 +123,13 @@ def _summary_json(result):
 def test_edge_cases_reported_through_the_cli(cli, tmp_path):
     """A flat map pressed down is in full contact; lifted off it touches nowhere: exit 0."""
     flat = write_csv(tmp_path / "flat.csv", np.zeros((4, 32)))
-    res = cli("solve", flat, "--sections", "0,0.01", "--g0", "-1e-4", "--summary", "json",
+    res = cli("solve", flat, "--sections", "0,0.01", "--g0", "-1e-4", "--format", "json",
               "-o", tmp_path / "full.nc")
     assert res.exit_code == 0, res.output
     rows = _summary_json(res)["sections"]
     assert [r["status_message"] for r in rows] == ["full contact over the whole section"] * 2
     assert all(r["contact_fraction"] == 1.0 for r in rows)
-    res = cli("solve", flat, "--sections", "0", "--g0", "1e-4", "--summary", "json",
+    res = cli("solve", flat, "--sections", "0", "--g0", "1e-4", "--format", "json",
               "-o", tmp_path / "none.nc")
     assert res.exit_code == 0, res.output
     (row,) = _summary_json(res)["sections"]
@@ -218,7 +218,7 @@ def test_one_failing_section_among_good_ones(cli, tmp_path, rough_csv, monkeypat
     _flaky_backend(monkeypatch, mode)
     out = tmp_path / "r.nc"
     res = cli("solve", rough_csv, "--sections", "0,0.02,0.04", "--g0", "0", "--solver",
-              "clarabel", "--workers", "1", "--summary", "csv", "--strict", "-o", out)
+              "clarabel", "--workers", "1", "--format", "csv", "--strict", "-o", out)
     assert res.exit_code == 1
     ds = _open(out)
     codes = ds["status"].values.tolist()

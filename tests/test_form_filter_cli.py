@@ -13,9 +13,8 @@ import math
 
 import numpy as np
 import pytest
-import xarray as xr
 from conftest import rough_map_um as rough_map
-from conftest import write_csv
+from conftest import solve, write_csv
 from typer.testing import CliRunner
 
 from roughcli.cli import app
@@ -23,13 +22,6 @@ from roughcli.surface.filters import separate_profile
 
 runner = CliRunner()
 DX = 0.01  # mm
-
-
-def solve(args, tmp_path, name="out.nc"):
-    out = tmp_path / name
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return xr.open_dataset(out, engine="h5netcdf")
 
 
 def header(dx=DX):
@@ -130,7 +122,7 @@ def test_info_raw_form_removed_filtered_on_a_cosine(tmp_path):
     tilt = 3e-4 * (i * dx)
     z = np.tile(wave + tilt, (ny, 1))
     path = write_csv(tmp_path / "cos.csv", z, header=header(dx))
-    result = runner.invoke(app, ["info", str(path), "--json", "--lambda-c", "0.05",
+    result = runner.invoke(app, ["info", str(path), "--format", "json", "--lambda-c", "0.05",
                                  "--filter-ends", "discard"])
     assert result.exit_code == 0, result.output
     d = json.loads(result.stdout)

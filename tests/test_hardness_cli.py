@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import SAMPLE_DATA
+from conftest import SAMPLE_DATA, solve
 from typer.testing import CliRunner
 
 from roughcli.cli import app
@@ -25,11 +25,8 @@ H = 2500.0
 
 
 def _solve(tmp_path, name, *extra):
-    out = tmp_path / name
-    r = runner.invoke(app, ["solve", str(LINER), "--config", str(CONFIG), *CAST_IRON,
-                            "--fields", "-q", "-o", str(out), *extra])
-    assert r.exit_code == 0, r.output
-    return xr.load_dataset(out)
+    """The liner (paper config) as cast iron, with fields."""
+    return solve([LINER, "--config", CONFIG, *CAST_IRON, "--fields"], tmp_path, name, *extra)
 
 
 def test_hardness_caps_pressure_and_reports_plastic_nodes(tmp_path):

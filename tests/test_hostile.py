@@ -102,7 +102,7 @@ def listing(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
 
 
-SOLVE = ["solve", "--sections", "0", "--g0", "auto", "--quiet", "--summary", "none"]
+SOLVE = ["solve", "--sections", "0", "--g0", "auto", "--quiet"]
 
 
 @pytest.fixture
@@ -512,7 +512,7 @@ def _declared_h5(path: Path, ny: int, nx: int, seed: int = 3) -> Path:
     return path
 
 
-GIANT = ["--g0", "0.0005", "--reference-length", "1e4", "--quiet", "--summary", "none"]
+GIANT = ["--g0", "0.0005", "--reference-length", "1e4", "--quiet"]
 
 
 def test_giant_declared_map_all_sections_refused_with_the_size(tmp_path):
@@ -732,7 +732,7 @@ def test_semicolon_cells_with_decimal_commas_are_detected(tmp_path):
     path = tmp_path / "m.csv"
     body = "\n".join(";".join(f"{v:.6f}".replace(".", ",") for v in row) for row in z)
     path.write_text("# dx = 10 um\n# height_unit = um\n" + body + "\n")
-    run = roughcontact("info", path, "--json", cwd=tmp_path)
+    run = roughcontact("info", path, "--format", "json", cwd=tmp_path)
     assert run.code == 0, run.err
     info = json.loads(run.out)
     assert info["shape"] == [3, 16]

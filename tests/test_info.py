@@ -128,14 +128,14 @@ def test_cli_errors_are_one_line(tmp_path):
     res = runner.invoke(app, ["info", str(p), "--height-unit", "um"])
     assert res.exit_code == 2 and "you must provide it with --pixel-size" in res.stderr
     res = runner.invoke(app, ["info", str(p), "--height-unit", "um", "--pixel-size", "0.01",
-                              "--json"])
+                              "--format", "json"])
     assert res.exit_code == 0 and json.loads(res.stdout)["shape"] == [2, 3]
 
 
 def test_cli_prints_checksum_warning(tmp_path):
 
     p = make_x3p(tmp_path / "b.x3p", np.arange(12.0).reshape(3, 4) * 1e-6, bad_md5=True)
-    res = CliRunner().invoke(app, ["info", str(p), "--json"])
+    res = CliRunner().invoke(app, ["info", str(p), "--format", "json"])
     assert res.exit_code == 0
     assert "roughcontact: warning:" in res.stderr and "MD5 checksum" in res.stderr
     assert json.loads(res.stdout)["metadata"]["md5_data"] == "mismatch"

@@ -12,7 +12,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CONFIGS, STEEL_E_PRIME
+from conftest import CONFIGS, STEEL_E_PRIME, solve_to
 from conftest import SAMPLE_DATA as SAMPLE
 from typer.testing import CliRunner
 
@@ -43,13 +43,6 @@ runner = CliRunner()
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def _solve(args, out):
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none",
-                                 "--overwrite"])
-    assert result.exit_code == 0, result.output
-    return out
-
-
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     """Result files: the paper's wavy profile (N = 64), the liner at y = 0.4 mm, the wavy
@@ -57,12 +50,12 @@ def results(tmp_path_factory):
     d = tmp_path_factory.mktemp("results")
     wavy = [SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml"]
     return {
-        "wavy": _solve([*wavy, "--fields"], d / "wavy.nc"),
-        "liner": _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+        "wavy": solve_to([*wavy, "--fields"], d / "wavy.nc"),
+        "liner": solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                          "--sections", "0.2,0.4", "--solver", "clarabel", "--fields"],
                         d / "liner.contact.nc"),
-        "nofields": _solve(wavy, d / "nofields.nc"),
-        "failed": _solve([*wavy, "--fields", "--solver", "clarabel", "--max-iter", "1"],
+        "nofields": solve_to(wavy, d / "nofields.nc"),
+        "failed": solve_to([*wavy, "--fields", "--solver", "clarabel", "--max-iter", "1"],
                          d / "failed.nc"),
     }
 

@@ -132,7 +132,7 @@ def test_cli_warning_is_one_line(tmp_path, runner):
 
     p = tmp_path / "big.txt"
     p.write_text("# Width: 3 m\n# Height: 2 m\n# Value units: nm\n1 2 3\n4 5 6\n")
-    result = runner.invoke(app, ["info", str(p), "--json"])
+    result = runner.invoke(app, ["info", str(p), "--format", "json"])
     assert result.exit_code == 0, result.output
     assert "roughcontact: warning: 'big.txt': pixel size dx = 1000 mm" in result.output
 

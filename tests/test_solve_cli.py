@@ -8,7 +8,16 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CONFIGS, SOLVERS, SPEC_TABLE2, STEEL_E_PRIME, rough_map_um, write_csv, write_h5
+from conftest import (
+    CONFIGS,
+    SOLVERS,
+    SPEC_TABLE2,
+    STEEL_E_PRIME,
+    rough_map_um,
+    solve,
+    write_csv,
+    write_h5,
+)
 from conftest import SAMPLE_DATA as SAMPLE
 from typer.testing import CliRunner
 
@@ -16,13 +25,6 @@ from roughcli.cli import app
 from roughcli.results.sections import VARIABLE_ATTRS
 
 runner = CliRunner()
-
-
-def solve(args, tmp_path, name="out.nc"):
-    out = tmp_path / name
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return xr.open_dataset(out, engine="h5netcdf")
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -185,7 +187,7 @@ def test_installed_script_smoke(tmp_path):
         __import__("pathlib").Path(sys.executable).parent / "roughcontact")
     out = tmp_path / "wavy.nc"
     proc = subprocess.run([exe, "solve", str(SAMPLE / "paper-wavy-64.csv"), "--config",
-                           str(CONFIGS / "paper-wavy.toml"), "-o", str(out), "--summary", "csv"],
+                           str(CONFIGS / "paper-wavy.toml"), "-o", str(out), "--format", "csv"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     header, row = proc.stdout.strip().splitlines()

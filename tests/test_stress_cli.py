@@ -13,8 +13,7 @@ import math
 
 import numpy as np
 import pytest
-import xarray as xr
-from conftest import STEEL_E_PRIME, write_csv
+from conftest import STEEL_E_PRIME, solve, write_csv
 from typer.testing import CliRunner
 
 import roughcli.cli.plot  # noqa: F401  (registers `plot`)
@@ -37,13 +36,6 @@ def mcewen_axis_maxima(nu=NU):
     vm = np.sqrt(0.5 * ((sx - sy) ** 2 + (sy - sz) ** 2 + (sz - sx) ** 2))
     tau = np.abs(sx - sz) / 2
     return vm.max(), s[vm.argmax()], tau.max(), s[tau.argmax()]
-
-
-def solve(args, tmp_path, name="out.nc"):
-    out = tmp_path / name
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return xr.open_dataset(out, engine="h5netcdf")
 
 
 @pytest.fixture

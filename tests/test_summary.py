@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CONFIGS, stderr_of
+from conftest import CONFIGS, solve_to, stderr_of
 from conftest import SAMPLE_DATA as SAMPLE
 from typer.testing import CliRunner
 
@@ -20,17 +20,11 @@ from roughcli.results.report import SUMMARY_COLUMNS
 runner = CliRunner()
 
 
-def _solve(args, out):
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return out
-
-
 @pytest.fixture(scope="module")
 def liner(tmp_path_factory):
     """The liner at the paper's y = 0, 0.4 and 0.8 mm, with fields, compressed."""
     out = tmp_path_factory.mktemp("summary") / "liner.nc"
-    return _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+    return solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                    "--sections", "0,0.4,0.8", "--solver", "clarabel", "--fields",
                    "--compress"], out)
 
@@ -39,7 +33,7 @@ def liner(tmp_path_factory):
 def failed(tmp_path_factory):
     """The paper's wavy profile with a solve that stops after one iteration."""
     out = tmp_path_factory.mktemp("summary") / "failed.nc"
-    return _solve([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
+    return solve_to([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
                    "--solver", "clarabel", "--max-iter", "1"], out)
 
 
@@ -136,7 +130,7 @@ def test_every_variable_and_coordinate_has_units_and_long_name(liner):
 
 
 def test_compressed_file_reads_back_the_same_numbers(liner, tmp_path):
-    plain = _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+    plain = solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                     "--sections", "0.4", "--solver", "clarabel", "--fields"], tmp_path / "p.nc")
     a, b = _open(liner).isel(section=[1]), _open(plain)
     for name in ("force", "max_pressure", "pressure", "initial_gap"):
