@@ -194,4 +194,4 @@ def test_installed_script_smoke(tmp_path):
     values = dict(zip(header.split(","), row.split(",")))
     assert float(values["force"]) == pytest.approx(856.7, rel=1e-3)
     history = xr.open_dataset(out, engine="h5netcdf").attrs["history"]
-    assert "solve " in history and "paper-wavy-64.csv" in history and "--summary csv" in history
+    assert "solve " in history and "paper-wavy-64.csv" in history and "--format csv" in history
