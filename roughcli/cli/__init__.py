@@ -16,16 +16,21 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from roughcli.cli import batch, info, plot, solve, summary, sweep, verify  # noqa: E402,F401  (register the commands)
-from roughcli.cli._app import (  # noqa: E402
-    EXIT_BAD_INPUT,
-    EXIT_FAILED_SECTIONS,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_TERMINATED,
-    app,
-    main,
-)
+from roughcli.cli._entry import main  # noqa: E402  (light: the signal policy comes first)
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
+
+
+def __getattr__(name):
+    """``app`` (every command registered) and the exit codes, imported on first use, so
+    that the console-script entry (:func:`main`) installs its signal policy before typer,
+    rich and numpy load."""
+    if name in __all__:
+        import roughcli.cli.commands  # noqa: F401  (registers the commands)
+        from roughcli.cli import _app
+
+        value = getattr(_app, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'roughcli.cli' has no attribute {name!r}")

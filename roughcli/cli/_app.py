@@ -8,17 +8,17 @@ Exit codes: 0 success; 1 some sections failed and ``--strict`` was given, a chec
 
 from __future__ import annotations
 
-import sys
 import traceback
 from typing import Annotated
 
 import typer
 
 from roughcli._version import __version__
+from roughcli.cli._signals import Terminated
 from roughcli.errors import RoughContactError
 
 __all__ = ["app", "main", "fail", "guarded", "read_input", "stderr_console", "Terminated", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
-           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "report_internal_errors"]
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "report_internal_errors", "stopped", "wrote"]
 
 EXIT_OK = 0
 EXIT_FAILED_SECTIONS = 1
@@ -39,14 +39,6 @@ app = typer.Typer(
 )
 
 
-class Terminated(Exception):
-    """SIGTERM received."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 def stderr_console():
     from rich.console import Console
 
@@ -58,6 +50,10 @@ def stderr_console():
 
 def fail(message: str, code: int = EXIT_BAD_INPUT):
     """Print one error line and exit."""
+    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        from roughcli.cli._signals import announce
+
+        announce()
     stderr_console().print(f"roughcontact: error: {message}", markup=False, soft_wrap=True)
     raise typer.Exit(code)
 
@@ -120,12 +116,40 @@ def _main(
 
 
 def main():
-    """Console-script entry point."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        stderr_console().print("roughcontact: error: interrupted", markup=False)
-        sys.exit(EXIT_INTERRUPTED)
+    """Console-script entry point (:func:`roughcli.cli._entry.main`)."""
+    from roughcli.cli._entry import main as entry
+
+    entry()
+
+
+def stopped(exc: BaseException, progress: str, out_path=None, before=None) -> None:
+    """One line and exit 130/143 for a signal that stopped a command.
+
+    ``progress`` says how far it got (e.g. "after 3 of 5 sections"). With ``out_path``
+    and its :func:`~roughcli.io.output.target_state` ``before`` the run, the line says
+    whether the result had been put in place (complete) before the signal took effect:
+    a write is atomic, so the file is either complete under its name or absent.
+    """
+    code = EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_TERMINATED
+    word = "interrupted" if code == EXIT_INTERRUPTED else "terminated"
+    if out_path is not None:
+        from roughcli.io.output import target_state
+
+        try:
+            changed = target_state(out_path) != before
+        except Exception:
+            changed = False
+        if changed:
+            fail(f"{word} {progress}; {out_path} is complete (written before the signal "
+                 f"took effect)", code)
+    fail(f"{word} {progress}; no output written", code)
+
+
+def wrote(path) -> None:
+    """Record a result file put in place, for the line printed after a later signal."""
+    from roughcli.cli._signals import note_written
+
+    note_written(path)
 
 
 def read_input(debug: bool, prepare, *args):

@@ -15,14 +15,13 @@ import typer
 
 from roughcli.cli._app import (
     EXIT_FAILED_SECTIONS,
-    EXIT_INTERRUPTED,
-    EXIT_TERMINATED,
     Terminated,
-    fail,
     guarded,
     read_input,
     report_internal_errors,
     stderr_console,
+    stopped,
+    wrote,
 )
 
 __all__ = ["LOAD_WITH_AREAL", "solve_areal_command", "areal_batch_report", "print_areal_summary", "areal_tables",
@@ -36,12 +35,18 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
                         summary: str, quiet: bool, strict: bool, debug: bool,
                         command_line: str) -> None:
     """Prepare, solve, write and summarise one areal run (exits on errors)."""
-    from roughcli.io.output import check_output_path, default_output_path, write_netcdf
+    from roughcli.io.output import (
+        check_output_path,
+        default_output_path,
+        target_state,
+        write_netcdf,
+    )
     from roughcli.runs.areal import areal_edge_warning, prepare_areal, run_areal
 
     console = stderr_console()
     out_path = output if output is not None else default_output_path(input)
     guarded(debug, check_output_path, out_path, overwrite)
+    out_state = guarded(debug, target_state, out_path)
     prep = read_input(debug, prepare_areal, input, cfg)
     if not quiet:
         filled = sum(m.n_filled for m in prep.base.missing.values())
@@ -59,13 +64,11 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
                              on_step_done=callback)
         ds = result.to_dataset()
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]))
-    except KeyboardInterrupt:
-        fail(f"interrupted {'during the areal solve' if done[0] == 0 else 'during the sections'}"
-             f"; no output written", EXIT_INTERRUPTED)
-    except Terminated:
-        fail(f"terminated {'during the areal solve' if done[0] == 0 else 'during the sections'}"
-             f"; no output written", EXIT_TERMINATED)
+                          compress=bool(cfg["output.compress"]), expect=out_state)
+    except (KeyboardInterrupt, Terminated) as exc:
+        stopped(exc, "during the areal solve" if done[0] == 0 else "during the sections",
+                out_path, out_state)
+    wrote(written)
     warning = areal_edge_warning(float(ds["edge_load_share"]))
     if warning:
         console.print(f"roughcontact: warning: {warning}", markup=False, soft_wrap=True)

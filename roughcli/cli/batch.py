@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shlex
-import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -20,6 +19,7 @@ from roughcli.cli._app import (
     guarded,
     report_internal_errors,
     stderr_console,
+    wrote,
 )
 from roughcli.cli._options import (
     AllSectionsOpt,
@@ -75,10 +75,6 @@ from roughcli.cli._options import (
 __all__ = ["batch", "batch_table"]
 
 _TABLE_ROWS = 30  # files listed in the table; the rest are counted
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
 
 
 @app.command()
@@ -145,7 +141,6 @@ def batch(
     section (with its file) on stdout.
     """
     fmt = resolve_format(fmt, json_output)
-    signal.signal(signal.SIGTERM, _on_sigterm)
     if areal:
         from roughcli.cli.areal import LOAD_WITH_AREAL
 
@@ -238,6 +233,7 @@ def batch(
         fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
              f"run the same command with --resume to do the rest", code)
 
+    wrote(written)
     if areal:
         from roughcli.cli.areal import areal_batch_report
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import numbers
 import shlex
-import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -15,8 +14,6 @@ import typer
 
 from roughcli.cli._app import (
     EXIT_FAILED_SECTIONS,
-    EXIT_INTERRUPTED,
-    EXIT_TERMINATED,
     Terminated,
     app,
     fail,
@@ -24,6 +21,8 @@ from roughcli.cli._app import (
     read_input,
     report_internal_errors,
     stderr_console,
+    stopped,
+    wrote,
 )
 from roughcli.cli._options import (
     AllSectionsOpt,
@@ -80,10 +79,6 @@ from roughcli.cli._options import (
 )
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
 
 
 class SummaryFormat(str, Enum):
@@ -158,7 +153,6 @@ def solve(
     --format table prints the per-section table on stderr; csv or json print the rows on
     stdout (for scripts). Messages always go to stderr.
     """
-    signal.signal(signal.SIGTERM, _on_sigterm)
     if summary is not None:  # the old spelling
         summary = SummaryFormat(summary)
     else:
@@ -231,12 +225,9 @@ def solve(
                              command_line=command_line, prepared=prep)
         written = guarded(debug, write_netcdf, result.dataset, out_path, overwrite=overwrite,
                           compress=bool(cfg["output.compress"]), expect=out_state)
-    except KeyboardInterrupt:
-        fail(f"interrupted after {done[0]} of {total} sections; no output written",
-             EXIT_INTERRUPTED)
-    except Terminated:
-        fail(f"terminated after {done[0]} of {total} sections; no output written",
-             EXIT_TERMINATED)
+    except (KeyboardInterrupt, Terminated) as exc:
+        stopped(exc, f"after {done[0]} of {total} sections", out_path, out_state)
+    wrote(written)
 
     failed = result.failed
     from roughcli.solvers import NO_CONTACT, STATUS_MESSAGES

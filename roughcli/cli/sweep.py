@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import shlex
-import signal
 import sys
 from enum import Enum
 from pathlib import Path
@@ -15,8 +14,6 @@ import typer
 
 from roughcli.cli._app import (
     EXIT_FAILED_SECTIONS,
-    EXIT_INTERRUPTED,
-    EXIT_TERMINATED,
     Terminated,
     app,
     fail,
@@ -24,6 +21,8 @@ from roughcli.cli._app import (
     read_input,
     report_internal_errors,
     stderr_console,
+    stopped,
+    wrote,
 )
 from roughcli.cli._options import (
     AllSectionsOpt,
@@ -80,10 +79,6 @@ class CurveFormat(str, Enum):
     table = "table"
     csv = "csv"
     json = "json"
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
 
 
 def parse_steps(text: str, option: str) -> list[float]:
@@ -178,7 +173,6 @@ def sweep(
     debug: DebugOpt = False,
 ):
     """Solve chosen sections for a sequence of loads or approaches; write the contact curves."""
-    signal.signal(signal.SIGTERM, _on_sigterm)
     if areal and loads is not None:
         fail(LOADS_WITH_AREAL)
     if not areal and mean_pressures is not None:
@@ -228,7 +222,7 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
     progress bar differ. Exits with the documented codes on errors and interrupts.
     """
     from roughcli.config import plausibility_warnings
-    from roughcli.io.output import check_output_path, write_netcdf
+    from roughcli.io.output import check_output_path, target_state, write_netcdf
 
     if areal:
         from roughcli.runs.areal_sweep import check_areal_steps as check
@@ -246,6 +240,7 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
                                    None if loaded else steps)
     out_path = output if output is not None else Path.cwd() / f"{input.stem}.sweep.nc"
     guarded(debug, check_output_path, out_path, overwrite)
+    out_state = guarded(debug, target_state, out_path)
     prep = read_input(debug, prepare, input, cfg, control, step_values)
     done = [0]
     if areal:
@@ -262,11 +257,10 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
             ds = guarded(debug, run, input, cfg, on_step_done=callback,
                          command_line=command_line, prepared=prep, **kwargs)
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
-                          compress=compress)
-    except KeyboardInterrupt:
-        fail(f"interrupted after {done[0]} of {total} steps; no output written", EXIT_INTERRUPTED)
-    except Terminated:
-        fail(f"terminated after {done[0]} of {total} steps; no output written", EXIT_TERMINATED)
+                          compress=compress, expect=out_state)
+    except (KeyboardInterrupt, Terminated) as exc:
+        stopped(exc, f"after {done[0]} of {total} steps", out_path, out_state)
+    wrote(written)
     if not quiet or fmt != CurveFormat.table:
         print_curves(ds, fmt, console, written)
     import numpy as np
