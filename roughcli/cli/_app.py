@@ -26,9 +26,37 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
+class _OneDefaultStyle(typer.core.TyperGroup):
+    """The command group: defaults appear once, as ``(default: x)`` in an option's help,
+    never also as typer's ``[default: x]``. Typer's marker is turned off on every option
+    of every command, and an option whose help does not name its default gets it
+    appended (a flag that is off unless given gets nothing)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        for command in self.commands.values():
+            for param in command.params:
+                _one_default_style(param)
+
+
+def _one_default_style(param) -> None:
+    if not hasattr(param, "show_default"):
+        return  # an argument
+    param.show_default = False
+    text, value = param.help or "", param.default
+    if value is None or "default" in text.lower() or callable(value):
+        return
+    if isinstance(value, bool):
+        if not value or param.is_flag and not param.secondary_opts:
+            return
+        value = "on"
+    param.help = f"{text.rstrip()} (default: {getattr(value, 'value', value)})".lstrip()
+
+
 app = typer.Typer(
     name="roughcontact",
-    help="Elastic contact pressure of rough surfaces, section by section (plane strain).",
+    cls=_OneDefaultStyle,
+    help="Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -42,7 +70,9 @@ app = typer.Typer(
 def stderr_console():
     from rich.console import Console
 
-    console = Console(stderr=True, highlight=False)
+    # emoji=False: user text such as `--loads 1:100:8` or a file `run:100:a.csv` is never
+    # turned into an emoji (rich reads `:100:` as one even with markup=False)
+    console = Console(stderr=True, highlight=False, emoji=False)
     if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
         console.width = 160
     return console
@@ -112,7 +142,7 @@ def _main(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                           help="Print the version and exit.")] = False,
 ):
-    """Elastic contact pressure of rough surfaces, section by section (plane strain)."""
+    """Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify)."""
 
 
 def main():

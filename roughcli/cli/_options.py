@@ -15,7 +15,7 @@ __all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "probl
            "SolverChoice", "DecimalChoice", "DecimalOpt", "LevelChoice", "FilterEndsChoice", "FormOpt", "LambdaCOpt", "LambdaSOpt",
            "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
            "FrictionOpt", "BoundaryChoice", "MissingChoice",
-           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "QuietOpt", "DebugOpt",
+           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "AllRowsOpt", "QuietOpt", "DebugOpt",
            "ArealOpt", "MeanPressureOpt", "RadiusY1Opt", "RadiusY2Opt", "MemoryBudgetOpt"]
 
 
@@ -86,7 +86,7 @@ def parse_g0(value: str | None):
 
 
 # Options that solve and batch declare alike (one help text each).
-AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row (default: the config's sections, else every row).")]
+AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row (default: the config's sections, else 5 evenly spaced rows).")]
 EveryOpt = Annotated[int | None, typer.Option(help="Solve every K-th row (in rows; default: off).", show_default=False)]
 ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config; flags override it (default: none, built-in defaults).", show_default=False)]
 OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output file.")]
@@ -123,6 +123,7 @@ DecimalOpt = Annotated[DecimalChoice | None, typer.Option(help="Decimal mark of 
 LengthUnitOpt = Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
 ChannelOpt = Annotated[str | None, typer.Option(help="Channel of a multi-channel file (DI, IBW, NID, .gwy): its name or index, as `info` lists them (default: the file's default height channel).", show_default=False)]
 CompressOpt = Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables (default: no).", show_default=False)]
+AllRowsOpt = Annotated[bool, typer.Option("--all-rows", help="Print every row of the table (default: above 50 rows, the first 10, the last 5 and each column's min, median and max).", show_default=False)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 ArealOpt = Annotated[bool, typer.Option("--areal", help="Solve the whole map as one areal (3D) contact; with --sections, also those rows as sections, compared.")]

@@ -182,16 +182,20 @@ def areal_tables(ds):
     """Rich tables: the areal line(s), and the sections-vs-areal table when present."""
     from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
 
+    from roughcli.cli._tables import short_names
     from roughcli.results.areal import comparison_rows
 
     a = ds.attrs
     rows = _rows(ds)
+    if rows[0][0] is not None:
+        rows = list(zip(short_names([n for n, _ in rows]), [r for _, r in rows], strict=True))
     source = (Path(str(a["input_file"])).name if "input_file" in a
               else f"batch of {len(rows)} files")
     title = (f"{source}: areal, {a.get('control', '')} control, {a.get('boundary', '')} "
              f"boundary, E' = {float(a.get('contact_modulus_MPa', 'nan')):.6g} MPa")
-    table = Table(title=title, title_justify="left")
+    table = Table(title=Text(title), title_justify="left")
     cols = [("force\n[N]", "force", "{:.5g}"), ("p mean\n[MPa]", "mean_pressure", "{:.5g}"),
             ("p max\n[MPa]", "max_pressure", "{:.5g}"),
             ("contact\n[%]", "contact_fraction", "{:.3%}"),
@@ -200,7 +204,7 @@ def areal_tables(ds):
             ("time\n[s]", "solve_time", "{:.2f}"), ("status", "status_message", "{}")]
     hardness = a.get("hardness_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share of the map
-        table.title += f", H = {float(hardness):.6g} MPa"
+        table.title.append(f", H = {float(hardness):.6g} MPa")
         cols.insert(4, ("plastic\n[%]", "plastic_fraction", "{:.3%}"))
     if rows[0][0] is not None:
         cols.insert(0, ("file", None, "{}"))

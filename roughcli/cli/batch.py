@@ -91,11 +91,11 @@ def batch(
     every: EveryOpt = None,
     config: ConfigOpt = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq of each file (default: auto).", show_default=False)] = None,
+    g0: Annotated[str | None, typer.Option(help="Initial gap g0 in mm at the reference point before loading (displacement control): positive = apart, negative = interference; or 'auto' = 0.2 Sq of each file (default: auto).", show_default=False)] = None,
     load: LoadOpt = None,
     mean_pressure: MeanPressureOpt = None,
     loads: Annotated[str | None, typer.Option(help="Sweep every section over these loads in N/mm, as `sweep --loads` (1,2,5 or 1:100:log12): dimensions (file, section, step) (default: no sweep).", show_default=False)] = None,
-    approaches: Annotated[str | None, typer.Option(help="Sweep every section over these rigid approaches g0 in mm, as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
+    approaches: Annotated[str | None, typer.Option(help="Sweep every section over these initial gaps g0 in mm (positive = apart), as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
     reference_length: ReferenceLengthOpt = None,
     boundary: BoundaryOpt = None,
     modulus1: Modulus1Opt = None,
@@ -317,15 +317,20 @@ def batch_table(ds, max_rows: int = _TABLE_ROWS):
     import numpy as np
     from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
+
+    from roughcli.cli._tables import short_names
 
     n = ds.sizes["file"]
+    names = short_names(ds["file"].values[:min(n, max_rows)])
     sweep = f", sweep of {ds.sizes['step']} steps" if "step" in ds.sizes else ""
-    table = Table(title=f"{n} files, solver {ds.attrs.get('solver', '?')}, "
-                        f"{ds.attrs.get('control', '?')} control{sweep}", title_justify="left")
+    table = Table(title=Text(f"{n} files, solver {ds.attrs.get('solver', '?')}, "
+                             f"{ds.attrs.get('control', '?')} control{sweep}"),
+                  title_justify="left")
     for head in ("file", "sections", "failed", "force\n[N/mm]", "p max\n[MPa]", "status"):
         table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
     for i in range(min(n, max_rows)):
-        name = str(ds["file"].values[i])
+        name = names[i]
         if str(ds["file_status"].values[i]) != "ok":
             table.add_row(escape(name), "0", "-", "-", "-", escape(str(ds["file_error"].values[i])))
             continue

@@ -3,3 +3,4 @@
 from roughcli.cli import batch, info, plot, solve, summary, sweep, verify  # noqa: F401
 
 __all__: list[str] = []
+

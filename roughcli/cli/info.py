@@ -38,6 +38,15 @@ def _fmt(value, spec="{:.6g}"):
     return str(value)
 
 
+def _len(value_mm) -> str:
+    """A length in mm as people read it (mm, um or nm); "n/a" when unknown."""
+    from roughcli.results.report import format_length
+
+    if value_mm is None or isinstance(value_mm, str):
+        return "n/a" if value_mm is None else value_mm
+    return format_length(value_mm)
+
+
 def info_table(d: dict):
     """A rich table of :func:`roughcli.runs.info.describe`'s result."""
     from rich.markup import escape
@@ -54,19 +63,20 @@ def info_table(d: dict):
     units = d["file_units"]
     pk, vl = d["highest_peak_at_mm"], d["deepest_valley_at_mm"]
     y0, y1 = d["section_y_range_mm"]
+    # lengths in mm are shown in mm, um or nm (_len); the JSON and CSV keep mm
     rows = [
         ("shape (rows y x columns x)", f"{ny} x {nx}", ""),
-        ("physical size x, y", f"{_fmt(sx)} x {_fmt(sy)}", "mm"),
-        ("spacing dx, dy", f"{_fmt(dx)}, {_fmt(dy)}", "mm"),
+        ("physical size x, y", f"{_len(sx)} x {_len(sy)}", ""),
+        ("spacing dx, dy", f"{_len(dx)}, {_len(dy)}", ""),
         ("units in the file (heights, lengths)", f"{units['heights']}, {units['lengths']}", ""),
         ("invalid points", f"{d['n_invalid']} of {d['n_points']} ({d['invalid_fraction']:.2%})", ""),
         ("rows with invalid points", f"{d['rows_with_invalid']} (mostly invalid: {d['rows_mostly_invalid']})", ""),
         ("levelling", d["levelling"], ""),
-        ("form (radius)", f"{d['form']} ({_fmt(d['form_radius_mm'])})", "mm"),
-        ("highest peak (at x, y)", f"{_fmt(d['highest_peak_mm'], '{:.4e}')} "
-                                   f"({_fmt(pk[0], '{:.4g}')}, {_fmt(pk[1], '{:.4g}')})", "mm"),
-        ("deepest valley (at x, y)", f"{_fmt(d['deepest_valley_mm'], '{:.4e}')} "
-                                     f"({_fmt(vl[0], '{:.4g}')}, {_fmt(vl[1], '{:.4g}')})", "mm"),
+        ("form (radius)", f"{d['form']} ({_len(d['form_radius_mm'])})", ""),
+        ("highest peak (at x, y)", f"{_len(d['highest_peak_mm'])} "
+                                   f"({_fmt(pk[0], '{:.4g}')}, {_fmt(pk[1], '{:.4g}')} mm)", ""),
+        ("deepest valley (at x, y)", f"{_len(d['deepest_valley_mm'])} "
+                                     f"({_fmt(vl[0], '{:.4g}')}, {_fmt(vl[1], '{:.4g}')} mm)", ""),
         ("sections: y range", f"{_fmt(y0)} to {_fmt(y1)} ({d['n_sections']} rows)", "mm"),
     ]
     src = d.get("read_from") or {}
@@ -86,8 +96,8 @@ def info_table(d: dict):
         if p is None:
             continue
         rows.append((f"Sq, Sa, Ssk, Sku: {label}",
-                     f"{_fmt(p['sq_mm'], '{:.4e}')}, {_fmt(p['sa_mm'], '{:.4e}')}, "
-                     f"{_fmt(p['ssk'], '{:.4f}')}, {_fmt(p['sku'], '{:.4f}')}", "mm, mm, 1, 1"))
+                     f"{_len(p['sq_mm'])}, {_len(p['sa_mm'])}, "
+                     f"{_fmt(p['ssk'], '{:.4f}')}, {_fmt(p['sku'], '{:.4f}')}", ""))
     for q, v, u in rows:
         table.add_row(escape(q), escape(v), escape(u))
     return table
@@ -143,19 +153,28 @@ def info(
 
 
 def info_csv(d: dict) -> str:
-    """``quantity,value`` rows: scalars as they are, pairs and lists joined by spaces."""
+    """``quantity,value`` rows: nested values as dotted keys (``surfaces.raw.sq_mm``),
+    pairs and lists of scalars joined by spaces, None as an empty cell."""
     import csv
     import io
 
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["quantity", "value"])
-    for key, value in d.items():
+
+    def put(key, value):
         if isinstance(value, dict):
             for sub, v in value.items():
-                writer.writerow([f"{key}.{sub}", v])
+                put(f"{key}.{sub}", v)
+        elif isinstance(value, (list, tuple)) and any(isinstance(v, (dict, list, tuple))
+                                                      for v in value):
+            for i, v in enumerate(value):
+                put(f"{key}.{i}", v)
         elif isinstance(value, (list, tuple)):
             writer.writerow([key, " ".join("" if v is None else str(v) for v in value)])
         else:
             writer.writerow([key, "" if value is None else value])
+
+    for key, value in d.items():
+        put(key, value)
     return buf.getvalue()

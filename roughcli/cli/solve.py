@@ -25,6 +25,7 @@ from roughcli.cli._app import (
     wrote,
 )
 from roughcli.cli._options import (
+    AllRowsOpt,
     AllSectionsOpt,
     ArealOpt,
     BoundaryOpt,
@@ -94,13 +95,13 @@ class SummaryFormat(str, Enum):
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else every row).", show_default=False)] = None,
+    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else 5 evenly spaced rows, the paper's choice: y = 0, 1/4, 1/2, 3/4, 1 of the map).", show_default=False)] = None,
     all_sections: AllSectionsOpt = False,
     every: EveryOpt = None,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file (default: <input stem>.contact.nc in the current folder).", show_default=False)] = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq (default: auto).", show_default=False)] = None,
+    g0: Annotated[str | None, typer.Option(help="Initial gap g0 in mm at the reference point before loading (displacement control): positive = the bodies are apart and only peaks above it touch, negative = interference; or 'auto' = 0.2 Sq (default: auto).", show_default=False)] = None,
     load: LoadOpt = None,
     mean_pressure: MeanPressureOpt = None,
     reference_length: ReferenceLengthOpt = None,
@@ -145,6 +146,7 @@ def solve(
     summary: Annotated[SummaryFormat | None, typer.Option(hidden=True, help="Old spelling of --format (none: no table).")] = None,
     json_output: Annotated[bool, typer.Option("--json", hidden=True, help="Same as --format json.")] = False,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any section failed.")] = False,
+    all_rows: AllRowsOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
 ):
@@ -234,18 +236,24 @@ def solve(
 
     if prep.load is None and all(s.status == NO_CONTACT for s in result.sections):
         peak = max(s.highest_asperity for s in result.sections)
+        from roughcli.results.report import format_length as length
+
         console.print(f"roughcontact: note: {STATUS_MESSAGES[NO_CONTACT]} on any section: "
-                      f"g0 = {prep.g0:.4g} mm is above the highest asperity ({peak:.4g} mm); "
-                      f"lower --g0 (0.2 Sq = {0.2 * prep.sq:.4g} mm) or give --load",
+                      f"g0 = {length(prep.g0)} is above the highest asperity "
+                      f"({length(peak)}); lower --g0 (in mm: 0.2 Sq = {0.2 * prep.sq:.4g} mm "
+                      f"= {length(0.2 * prep.sq)}) or give --load",
                       markup=False, soft_wrap=True)
     edge_sections = result.dataset.attrs.get("edge_load_sections", "none")
     if edge_sections != "none":
         ys = edge_sections.split(", ")
         shown = ", ".join(ys[:5]) + " mm" + (f" and {len(ys) - 5} more" if len(ys) > 5 else "")
+        from roughcli.cli._tables import flat_edge_hint
+
         console.print(f"roughcontact: warning: {len(ys)} of {total} sections (y = {shown}): "
-                      f"{result.dataset.attrs['edge_load_warning']}", markup=False, soft_wrap=True)
+                      f"{result.dataset.attrs['edge_load_warning']}"
+                      f"{flat_edge_hint(result.dataset.attrs)}", markup=False, soft_wrap=True)
     if not quiet or summary in (SummaryFormat.json, SummaryFormat.csv):
-        print_summary(result.dataset, summary, console, written)
+        print_summary(result.dataset, summary, console, written, all_rows=all_rows)
     if failed:
         listing = ", ".join(f"y={s.y:g} ({s.status_message})" for s in failed[:10])
         more = f" and {len(failed) - 10} more" if len(failed) > 10 else ""
@@ -257,7 +265,7 @@ def solve(
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
-def print_summary(ds, fmt, console, written=None):
+def print_summary(ds, fmt, console, written=None, *, all_rows: bool = False):
     from roughcli.results.report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
     rows = summary_rows(ds)
@@ -269,15 +277,17 @@ def print_summary(ds, fmt, console, written=None):
         return
     if fmt == SummaryFormat.none:
         return
-    console.print(summary_table(ds, rows))
+    console.print(summary_table(ds, rows, all_rows=all_rows, width=console.width))
     if written is not None:
         console.print(f"wrote {written}", markup=False)
 
 
-def summary_table(ds, rows=None):
-    """A rich table of the per-section results."""
-    from rich.table import Table
+def summary_table(ds, rows=None, *, all_rows: bool = False, width: int | None = None):
+    """The per-section results as rich tables (condensed above 50 rows: see
+    :mod:`roughcli.cli._tables`)."""
+    from rich.console import Group
 
+    from roughcli.cli._tables import Col, build_tables, short_names
     from roughcli.results.report import summary_rows
 
     rows = rows if rows is not None else summary_rows(ds)
@@ -287,39 +297,34 @@ def summary_table(ds, rows=None):
     title = (f"{source}: {a.get('control', '')} control, "
              f"E' = {float(a.get('contact_modulus_MPa', math.nan)):.6g} MPa, "
              f"l = {a.get('reference_length_mm')} mm, solver {a.get('solver')}")
-    table = Table(title=title, title_justify="left")
-    cols = [("y\n[mm]", "y", "{:.4f}"), ("force\n[N/mm]", "force", "{:.4g}"),
-            ("p max\n[MPa]", "max_pressure", "{:.4g}"),
-            ("peak\n[mm]", "highest_asperity", "{:.2e}"),
-            ("contact\n[%]", "contact_fraction", "{:.2%}"),
-            ("half-w.\n[mm]", "contact_half_width", "{:.4f}"),
-            ("g0\n[mm]", "g0", "{:.2e}"),
-            ("penetr.\n[mm]", "max_penetration", "{:.0e}"),
-            ("|p e|\n[N/mm]", "max_complementarity", "{:.0e}"),
-            ("time\n[s]", "solve_time", "{:.3f}"), ("status", "status_message", "{}")]
+    chosen = a.get("sections_chosen")
+    if chosen:
+        title += f"; sections: {chosen}"
+    cols = [Col("y", "y", "{:.4f}", "mm", 0), Col("force", "force", "{:.4g}", "N/mm", 0),
+            Col("p max", "max_pressure", "{:.4g}", "MPa", 0),
+            Col("peak", "highest_asperity", "{:.4g}", "length", 3),
+            Col("contact", "contact_fraction", "{:.2%}", "%", 0),
+            Col("half-w.", "contact_half_width", "{:.4g}", "length", 2),
+            Col("g0", "g0", "{:.4g}", "length", 2),
+            Col("penetr.", "max_penetration", "{:.0e}", "mm", 5),
+            Col("|p e|", "max_complementarity", "{:.0e}", "N/mm", 5),
+            Col("time", "solve_time", "{:.3f}", "s", 4),
+            Col("status", "status_message", "{}", "", 1, text=True)]
     if rows and "file" in rows[0]:
-        cols.insert(0, ("file", "file", "{}"))
+        for r, name in zip(rows, short_names([r["file"] for r in rows]), strict=True):
+            r["file"] = name
+        cols.insert(0, Col("file", "file", "{}", "", 0, text=True))
     hardness = a.get("hardness1_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share
-        table.title += f", H = {float(hardness):.6g} MPa"
+        title += f", H = {float(hardness):.6g} MPa"
         for r in rows:
             length, contact = r.get("plastic_length"), r.get("contact_length")
             r["plastic_share"] = (length / contact if length is not None and contact
                                   else (0.0 if contact == 0 else None))
-        cols.insert(3, ("plastic\n[% of contact]", "plastic_share", "{:.1%}"))
+        cols.insert(3, Col("plastic", "plastic_share", "{:.1%}", "% of contact", 1))
     if rows and "max_von_mises" in rows[0]:  # solve --stress
-        cols[-2:-2] = [("vM max\n[MPa]", "max_von_mises", "{:.4g}"),
-                       ("vM depth\n[mm]", "max_von_mises_depth", "{:.2e}"),
-                       ("shear max\n[MPa]", "max_shear", "{:.4g}")]
-    from rich.markup import escape
-
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head in ("status", "file") else "right",
-                         no_wrap=head != "status")
-    for r in rows:
-        cells = []
-        for _, key, fmt in cols:
-            v = r.get(key)
-            cells.append("nan" if v is None else fmt.format(v))
-        table.add_row(*(escape(c) for c in cells))
-    return table
+        cols[-2:-2] = [Col("vM max", "max_von_mises", "{:.4g}", "MPa", 1),
+                       Col("vM depth", "max_von_mises_depth", "{:.4g}", "length", 1),
+                       Col("shear max", "max_shear", "{:.4g}", "MPa", 2)]
+    return Group(*build_tables(title, cols, rows, all_rows=all_rows, width=width,
+                               what="sections"))

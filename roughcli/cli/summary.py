@@ -9,7 +9,14 @@ from typing import Annotated
 import typer
 
 from roughcli.cli._app import app, guarded, stderr_console
-from roughcli.cli._options import DebugOpt, FormatOpt, JsonAliasOpt, OutputFormat, resolve_format
+from roughcli.cli._options import (
+    AllRowsOpt,
+    DebugOpt,
+    FormatOpt,
+    JsonAliasOpt,
+    OutputFormat,
+    resolve_format,
+)
 
 __all__ = ["summary", "parameters_table"]
 
@@ -20,6 +27,7 @@ def summary(
                                            show_default=False)],
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,
+    all_rows: AllRowsOpt = False,
     debug: DebugOpt = False,
 ):
     """Print the per-section results and the run's parameters of a result file.
@@ -38,7 +46,7 @@ def summary(
         from roughcli.cli.sweep import CurveFormat, print_curves
 
         console = stderr_console()
-        print_curves(ds, CurveFormat(fmt.value), console)
+        print_curves(ds, CurveFormat(fmt.value), console, all_rows=all_rows)
         if fmt == OutputFormat.table:
             console.print(parameters_table(ds))
         return
@@ -62,7 +70,7 @@ def summary(
     from roughcli.cli.solve import summary_table
 
     console = stderr_console()
-    console.print(summary_table(ds, rows))
+    console.print(summary_table(ds, rows, all_rows=all_rows, width=console.width))
     console.print(parameters_table(ds))
 
 

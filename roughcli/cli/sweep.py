@@ -25,6 +25,7 @@ from roughcli.cli._app import (
     wrote,
 )
 from roughcli.cli._options import (
+    AllRowsOpt,
     AllSectionsOpt,
     ArealOpt,
     BoundaryOpt,
@@ -126,7 +127,7 @@ def _number(text: str, option: str) -> float:
 def sweep(
     input: Annotated[Path, typer.Argument(help="Height map or profile (as for solve).", show_default=False)],
     loads: Annotated[str | None, typer.Option(help="Loads in N/mm (load control): 1,2,5,10 or a range 1:100:log12 / 0:50:lin6 (no default: give --loads or --approaches).")] = None,
-    approaches: Annotated[str | None, typer.Option(help="Rigid approaches g0 in mm (displacement control), same forms as --loads; needs L < 4 l (SPEC Sec. 4; no default).")] = None,
+    approaches: Annotated[str | None, typer.Option(help="Initial gaps g0 in mm (displacement control; positive = apart, negative = interference), same forms as --loads; needs L < 4 l (SPEC Sec. 4; no default).")] = None,
     mean_pressures: Annotated[str | None, typer.Option(help="--areal: mean pressures in MPa (load control, force = pbar x map area), same forms as --loads (e.g. 1:100:log12; no default).")] = None,
     areal: ArealOpt = False,
     radius_y1: RadiusY1Opt = None,
@@ -139,7 +140,7 @@ def sweep(
     despike: DespikeOpt = None,
     decimal: DecimalOpt = None,
     channel: ChannelOpt = None,
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: every row).")] = None,
+    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else 5 evenly spaced rows: y = 0, 1/4, 1/2, 3/4, 1 of the map).")] = None,
     all_sections: AllSectionsOpt = False,
     every: EveryOpt = None,
     config: ConfigOpt = None,
@@ -169,6 +170,7 @@ def sweep(
     compress: CompressOpt = None,
     fmt: Annotated[CurveFormat, typer.Option("--format", "-f", help="table (stderr), csv or json (stdout) summary of the curves.")] = CurveFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any step of any section failed.")] = False,
+    all_rows: AllRowsOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
 ):
@@ -212,10 +214,11 @@ def sweep(
     cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,
-           quiet=quiet, debug=debug)
+           quiet=quiet, debug=debug, all_rows=all_rows)
 
 
-def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, quiet, debug):
+def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, quiet, debug,
+           all_rows=False):
     """Prepare, sweep (the sections, or the whole map with ``areal``), write, summarise.
 
     One flow for both modes; only the run functions, the step count and the word in the
@@ -262,7 +265,7 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
         stopped(exc, f"after {done[0]} of {total} steps", out_path, out_state)
     wrote(written)
     if not quiet or fmt != CurveFormat.table:
-        print_curves(ds, fmt, console, written)
+        print_curves(ds, fmt, console, written, all_rows=all_rows)
     import numpy as np
 
     from roughcli.solvers import SUCCESS_STATUSES
@@ -280,7 +283,7 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
-def print_curves(ds, fmt, console, written=None):
+def print_curves(ds, fmt, console, written=None, *, all_rows: bool = False):
     """The curve summary: csv/json on stdout, the table on ``console``."""
     from roughcli.results.curves import curve_rows, curves_to_json
     from roughcli.results.report import rows_to_csv, run_parameters
@@ -292,21 +295,22 @@ def print_curves(ds, fmt, console, written=None):
     if fmt == CurveFormat.csv:
         sys.stdout.write(rows_to_csv(rows))
         return
-    console.print(curves_table(ds, rows))
+    console.print(curves_table(ds, rows, all_rows=all_rows, width=console.width))
     if written is not None:
         console.print(f"wrote {written}", markup=False)
 
 
-def curves_table(ds, rows=None):
-    """A rich table of a sweep: one line per section and step, kappa per section."""
-    from rich.markup import escape
-    from rich.table import Table
+def curves_table(ds, rows=None, *, all_rows: bool = False, width: int | None = None):
+    """The tables of a sweep: one line per section and step, kappa per section (condensed
+    above 50 lines: see :mod:`roughcli.cli._tables`)."""
+    from rich.console import Group
 
+    from roughcli.cli._tables import Col, build_tables, short_names
     from roughcli.results.curves import curve_rows, is_areal_sweep
 
     rows = rows if rows is not None else curve_rows(ds)
     if is_areal_sweep(ds):
-        return _areal_curves_table(ds, rows)
+        return _areal_curves_table(ds, rows, all_rows=all_rows, width=width)
     a = ds.attrs
     step_name = "load" if "load" in ds.variables else "approach"
     where = (f"{ds.sizes['file']} files" if "file" in ds.sizes
@@ -315,38 +319,34 @@ def curves_table(ds, rows=None):
              f"{'loads' if step_name == 'load' else 'approaches'}, "
              f"E' = {float(a.get('contact_modulus_MPa', math.nan)):.6g} MPa, "
              f"l = {a.get('reference_length_mm')} mm, solver {a.get('solver')}")
-    table = Table(title=title, title_justify="left")
-    cols = [*([("file", "file", "{}")] if "file" in ds.sizes else []),
-            ("y\n[mm]", "y", "{:.4f}"),
-            (("load\n[N/mm]", "load", "{:.4g}") if step_name == "load"
-             else ("approach\n[mm]", "approach", "{:.3e}")),
-            ("force\n[N/mm]", "force", "{:.4g}"), ("g0\n[mm]", "g0", "{:.3e}"),
-            ("contact\n[%]", "contact_fraction", "{:.2%}"),
-            ("half-w.\n[mm]", "contact_half_width", "{:.4f}"),
-            ("mean gap\n[mm]", "mean_gap", "{:.3e}"),
-            ("p max\n[MPa]", "max_pressure", "{:.4g}"),
-            ("k\n[N/mm/mm]", "stiffness", "{:.4g}"),
-            *([("plastic\n[%]", "plastic_fraction", "{:.2%}")]
+    if a.get("sections_chosen"):
+        title += f"; sections: {a['sections_chosen']}"
+    if "file" in ds.sizes and rows:
+        for r, name in zip(rows, short_names([r["file"] for r in rows]), strict=True):
+            r["file"] = name
+    cols = [*([Col("file", "file", "{}", "", 0, text=True)] if "file" in ds.sizes else []),
+            Col("y", "y", "{:.4f}", "mm", 0),
+            (Col("load", "load", "{:.4g}", "N/mm", 0) if step_name == "load"
+             else Col("approach", "approach", "{:.4g}", "length", 0)),
+            Col("force", "force", "{:.4g}", "N/mm", 0), Col("g0", "g0", "{:.4g}", "length", 2),
+            Col("contact", "contact_fraction", "{:.2%}", "%", 0),
+            Col("half-w.", "contact_half_width", "{:.4g}", "length", 3),
+            Col("mean gap", "mean_gap", "{:.4g}", "length", 2),
+            Col("p max", "max_pressure", "{:.4g}", "MPa", 1),
+            Col("k", "stiffness", "{:.4g}", "N/mm/mm", 3),
+            *([Col("plastic", "plastic_fraction", "{:.2%}", "%", 1)]
               if "plastic_fraction" in ds.variables else []),
-            ("kappa\n[1]", "kappa", "{:.3g}"), ("status", "status_message", "{}")]
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head == "status" else "right",
-                         no_wrap=head != "status")
-    for r in rows:
-        cells = []
-        for _, key, f in cols:
-            v = r.get(key)
-            if key == "kappa" and r.get("step") != 0:
-                v = ""  # per section: shown on its first step only
-            cells.append("nan" if v is None else (v if v == "" else f.format(v)))
-        table.add_row(*(escape(c) for c in cells))
-    return table
+            Col("kappa", "kappa", "{:.3g}", "1", 2),
+            Col("status", "status_message", "{}", "", 1, text=True)]
+    return Group(*build_tables(title, cols, rows, all_rows=all_rows, width=width,
+                               what="steps", blank={"kappa": lambda r: r.get("step") != 0}))
 
 
-def _areal_curves_table(ds, rows):
-    """A rich table of an areal sweep: one line per step, the map's kappa in the title."""
-    from rich.markup import escape
-    from rich.table import Table
+def _areal_curves_table(ds, rows, *, all_rows: bool = False, width: int | None = None):
+    """The table of an areal sweep: one line per step, the map's kappa in the title."""
+    from rich.console import Group
+
+    from roughcli.cli._tables import Col, build_tables
 
     a = ds.attrs
     load = "target_mean_pressure" in ds.variables
@@ -355,23 +355,17 @@ def _areal_curves_table(ds, rows):
              f"E' = {float(a.get('contact_modulus_MPa', math.nan)):.6g} MPa, "
              f"h'rms = {float(ds['rms_slope']):.4g}, kappa = {float(ds['kappa']):.3g} "
              f"({int(ds['kappa_points'])} steps)")
-    table = Table(title=title, title_justify="left")
-    cols = [(("pbar req.\n[MPa]", "target_mean_pressure", "{:.4g}") if load
-             else ("approach\n[mm]", "approach", "{:.3e}")),
-            ("force\n[N]", "force", "{:.4g}"), ("pbar\n[MPa]", "mean_pressure", "{:.4g}"),
-            ("g0\n[mm]", "g0", "{:.3e}"), ("contact\n[%]", "contact_fraction", "{:.2%}"),
-            ("mean gap\n[mm]", "mean_gap", "{:.3e}"),
-            ("p max\n[MPa]", "max_pressure", "{:.4g}"), ("k\n[N/mm]", "stiffness", "{:.4g}"),
-            *([("plastic\n[%]", "plastic_fraction", "{:.2%}")]
+    cols = [(Col("pbar req.", "target_mean_pressure", "{:.4g}", "MPa", 0) if load
+             else Col("approach", "approach", "{:.4g}", "length", 0)),
+            Col("force", "force", "{:.4g}", "N", 0),
+            Col("pbar", "mean_pressure", "{:.4g}", "MPa", 1),
+            Col("g0", "g0", "{:.4g}", "length", 2),
+            Col("contact", "contact_fraction", "{:.2%}", "%", 0),
+            Col("mean gap", "mean_gap", "{:.4g}", "length", 2),
+            Col("p max", "max_pressure", "{:.4g}", "MPa", 1),
+            Col("k", "stiffness", "{:.4g}", "N/mm", 3),
+            *([Col("plastic", "plastic_fraction", "{:.2%}", "%", 1)]
               if "plastic_fraction" in ds.variables else []),
-            ("status", "status_message", "{}")]
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head == "status" else "right",
-                         no_wrap=head != "status")
-    for r in rows:
-        cells = []
-        for _, key, f in cols:
-            v = r.get(key)
-            cells.append("nan" if v is None else f.format(v))
-        table.add_row(*(escape(c) for c in cells))
-    return table
+            Col("status", "status_message", "{}", "", 1, text=True)]
+    return Group(*build_tables(title, cols, rows, all_rows=all_rows, width=width,
+                               what="steps"))

@@ -118,6 +118,12 @@ def check_output_path(path, overwrite: bool, inputs=()) -> Path:
             "-o - is not supported: NetCDF is binary; give a file path and use "
             "--format json|csv for output on stdout"
         )
+    if Path(path).suffix.lower() != ".nc":
+        raise OutputError(
+            f"output {str(path)!r} does not end in .nc: the result is a NetCDF file; give -o "
+            f"{Path(path).with_suffix('.nc').name} (a figure comes from `roughcontact plot "
+            f"RESULT.nc -o FIGURE.png`)"
+        )
     return check_target(path, overwrite, inputs=inputs)
 
 
@@ -272,6 +278,19 @@ def _check_room(folder: Path, nbytes: int, path: Path) -> None:
         )
 
 
+def _without_text_units(ds):
+    """``ds`` (a shallow copy) with no ``units`` attribute on text variables (a message or
+    a file name has no unit; CF's "1" means dimensionless, which text is not)."""
+    text = [name for name, v in ds.variables.items()
+            if v.dtype.kind in "OSU" and "units" in v.attrs]
+    if not text:
+        return ds
+    ds = ds.copy(deep=False)
+    for name in text:
+        ds[name].attrs.pop("units", None)
+    return ds
+
+
 def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False,
                  expect=_UNSET) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file + rename).
@@ -282,6 +301,7 @@ def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False,
     folder has room for it.
     """
     path = check_output_path(path, overwrite)
+    ds = _without_text_units(ds)
     encoding = _encoding(ds, compress)
 
     def write(tmp):

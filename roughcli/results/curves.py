@@ -353,14 +353,18 @@ def curve_rows(ds) -> list[dict]:
     names = [c for c in CURVE_COLUMNS if c in ds.variables]
     batch = "file" in ds.sizes
     values = {name: ds[name].values for name in names}
+    dims = {name: ds[name].dims for name in names}  # once: ds[name] builds a DataArray
+    files = [str(v) for v in ds["file"].values] if batch else None
+    n_sections = ds["n_sections"].values if batch else None
+    n_steps = ds.sizes["step"]
     for f in range(ds.sizes["file"]) if batch else [None]:
-        nsec = int(ds["n_sections"].values[f]) if batch else ds.sizes["section"]
+        nsec = int(n_sections[f]) if batch else ds.sizes["section"]
         for i in range(nsec):
-            for j in range(ds.sizes["step"]):
-                row = {"file": str(ds["file"].values[f])} if batch else {}
+            for j in range(n_steps):
+                row = {"file": files[f]} if batch else {}
                 index = {"file": f, "section": i, "step": j}
                 for name in names:
-                    row[name] = plain_value(values[name][tuple(index[d] for d in ds[name].dims)])
+                    row[name] = plain_value(values[name][tuple(index[d] for d in dims[name])])
                 rows.append(row)
     return rows
 
@@ -373,9 +377,8 @@ def curves_to_json(rows: list[dict], parameters: dict | None = None) -> str:
     areal = "target_mean_pressure" in present or "mean_pressure" in present
     columns, table = ((AREAL_CURVE_COLUMNS, AREAL_SWEEP_ATTRS) if areal
                       else (CURVE_COLUMNS, SWEEP_ATTRS))
-    units = {c: table[c][0] for c in columns if c in present}
-    if "file" in present:
-        units = {"file": "1"} | units
+    units = {c: table[c][0] for c in columns  # text columns (file, message): no unit
+             if c in present and c != "status_message"}
     payload = {"units": units, "steps": rows}
     if parameters is not None:
         payload["parameters"] = parameters

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-__all__ = ["plain_value", "SUMMARY_COLUMNS", "summary_rows", "rows_to_csv", "rows_to_json", "run_parameters"]
+__all__ = ["length_unit", "format_length", "plain_value", "SUMMARY_COLUMNS", "summary_rows", "rows_to_csv", "rows_to_json", "run_parameters"]
 
 # column -> (dataset variable, unit)
 SUMMARY_COLUMNS = {
@@ -31,7 +31,7 @@ SUMMARY_COLUMNS = {
     "iterations": ("iterations", "1"),
     "solve_time": ("solve_time", "s"),
     "status": ("status", "1"),
-    "status_message": ("status_message", "1"),
+    "status_message": ("status_message", ""),  # text: no unit
     "max_contact_gap": ("max_contact_gap", "mm"),
     "filled_points": ("filled_points", "1"),
     "edge_load_share": ("edge_load_share", "1"),
@@ -45,6 +45,34 @@ SUMMARY_COLUMNS = {
     "max_shear": ("max_shear", "MPa"),
     "max_shear_depth": ("max_shear_depth", "mm"),
 }
+
+
+#: Display units of lengths given in mm (files keep mm): (name, size in mm), largest first.
+LENGTH_UNITS = (("mm", 1.0), ("um", 1e-3), ("nm", 1e-6))
+
+
+def length_unit(values_mm) -> tuple[str, float]:
+    """The display unit of lengths in mm, chosen by the largest finite ``|value|``: mm from
+    1 mm up, um from 1 um up, nm below; ``("mm", 1.0)`` when no value is finite or all
+    are 0. Returns (name, size of the unit in mm): a value shows as ``value / size``."""
+    a = np.abs(np.asarray(values_mm, dtype=float).ravel())
+    a = a[np.isfinite(a)]
+    top = float(a.max()) if a.size else 0.0
+    if top == 0.0:
+        return LENGTH_UNITS[0]
+    for name, size in LENGTH_UNITS:
+        if top >= size:
+            return name, size
+    return LENGTH_UNITS[-1]
+
+
+def format_length(value_mm, digits: int = 4) -> str:
+    """A length in mm for people: ``1.8282e-05`` -> ``"18.28 nm"``, ``0.018`` ->
+    ``"18 um"``, ``2.5`` -> ``"2.5 mm"`` (``digits`` significant digits)."""
+    if value_mm is None or not math.isfinite(float(value_mm)):
+        return "nan"
+    name, size = length_unit([value_mm])
+    return f"{float(value_mm) / size:.{digits}g} {name}"
 
 
 def plain_value(value):
@@ -68,23 +96,23 @@ def summary_rows(ds) -> list[dict]:
     file, with a leading ``file`` column; padding sections (row < 0) are left out.
     """
     rows = []
+    present = [(col, var) for col, (var, _) in SUMMARY_COLUMNS.items() if var in ds.variables]
+    values = {var: ds[var].values for _, var in present}  # once: ds[var] builds a DataArray
     if "file" in ds.sizes:
+        present = [(col, var) for col, var in present if ds[var].dims == ("file", "section")]
+        files = [str(v) for v in ds["file"].values]
+        row_of = ds["row"].values if "row" in ds.variables else None
         for f in range(ds.sizes["file"]):
             for i in range(ds.sizes["section"]):
-                if "row" in ds.variables and int(ds["row"].values[f, i]) < 0:
+                if row_of is not None and int(row_of[f, i]) < 0:
                     continue
-                row = {"file": str(ds["file"].values[f])}
-                for col, (var, _) in SUMMARY_COLUMNS.items():
-                    if var in ds.variables and ds[var].dims == ("file", "section"):
-                        row[col] = plain_value(ds[var].values[f, i])
+                row = {"file": files[f]}
+                for col, var in present:
+                    row[col] = plain_value(values[var][f, i])
                 rows.append(row)
         return rows
     for i in range(ds.sizes["section"]):
-        row = {}
-        for col, (var, _) in SUMMARY_COLUMNS.items():
-            if var in ds.variables:
-                row[col] = plain_value(ds[var].values[i])
-        rows.append(row)
+        rows.append({col: plain_value(values[var][i]) for col, var in present})
     return rows
 
 
@@ -105,7 +133,9 @@ def rows_to_csv(rows: list[dict]) -> str:
 
 
 def rows_to_json(rows: list[dict], parameters: dict | None = None) -> str:
-    units = {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()}
+    present = {col for r in rows for col in r}
+    units = {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()
+             if col in present and unit}  # the columns of these rows, text ones without
     payload = {"units": units, "sections": rows}
     if parameters is not None:
         payload["parameters"] = parameters

@@ -44,7 +44,7 @@ from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
 from roughcli.surface.form import Form
 from roughcli.surface.heightmap import HeightMap
-from roughcli.surface.sections import SectionChoice, choose_rows
+from roughcli.surface.sections import SectionChoice, choose_rows, describe_choice
 
 __all__ = ["PreparedRun", "prepare", "solve_sections", "run", "RunResult", "file_sha256",
            "build_solver", "section_inputs", "sections_memory", "check_request",
@@ -468,6 +468,7 @@ def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
         "reference_length_mm": prep.reference_length,
         "reference_length_source": prep.reference_length_source,
         "boundary": cfg["loading.boundary"],
+        "sections_chosen": describe_choice(_section_choice(cfg)),
         "solver": cfg["solver.name"],
         "solver_tol": cfg["solver.tol"],
         "solver_max_iter": cfg["solver.max_iter"] if cfg["solver.max_iter"] else "default",

@@ -14,7 +14,14 @@ import numpy as np
 
 from roughcli.errors import SectionError
 
-__all__ = ["SectionChoice", "parse_positions", "choose_rows"]
+__all__ = ["SectionChoice", "parse_positions", "choose_rows", "DEFAULT_SECTIONS",
+           "DEFAULT_SECTIONS_RULE", "default_rows", "describe_choice"]
+
+#: Sections solved when none are chosen: as in the paper (y = 0, 0.2, 0.4, 0.6, 0.8 mm of
+#: its 0.8 mm maps), five rows evenly spaced from the first to the last.
+DEFAULT_SECTIONS = 5
+DEFAULT_SECTIONS_RULE = ("5 evenly spaced rows (default: y = 0, 1/4, 1/2, 3/4 and 1 x the "
+                         "map's y extent; --all-sections for every row)")
 
 
 @dataclass(frozen=True)
@@ -47,6 +54,26 @@ def parse_positions(text: str) -> tuple[float, ...]:
     return tuple(values)
 
 
+def default_rows(ny: int) -> np.ndarray:
+    """The rows solved when no section is chosen: k_j = floor(j (ny - 1) / 4 + 1/2) for
+    j = 0..4 (every row of a map with at most 5 rows)."""
+    if ny <= DEFAULT_SECTIONS:
+        return np.arange(ny)
+    j = np.arange(DEFAULT_SECTIONS)
+    return np.floor(j * (ny - 1) / (DEFAULT_SECTIONS - 1) + 0.5).astype(int)
+
+
+def describe_choice(choice: SectionChoice) -> str:
+    """How the sections were chosen, in words (for the table title and the file)."""
+    if choice.all:
+        return "every row (--all-sections)"
+    if choice.every is not None:
+        return f"every {choice.every}-th row (--every {choice.every})"
+    if choice.positions is not None:
+        return "y = " + ", ".join(f"{p:g}" for p in choice.positions) + " mm"
+    return DEFAULT_SECTIONS_RULE
+
+
 def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
     """Row indices to solve, in the order requested (positions) or ascending."""
     modes = sum([choice.positions is not None, choice.every is not None, bool(choice.all)])
@@ -59,7 +86,9 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
                 f"{','.join(f'{p:g}' for p in choice.positions)}"
             )
         return np.array([0])
-    if choice.all or modes == 0:
+    if modes == 0:
+        return default_rows(ny)
+    if choice.all:
         return np.arange(ny)
     if choice.every is not None:
         if choice.every < 1:
