@@ -156,6 +156,33 @@ def _coerce(section, key, value, where):
     return float(value)
 
 
+#: Keys people write for a quantity, by meaning (spelling alone suggested `poisson` for
+#: `young`): other spellings -> the key of the schema.
+KEY_ALIASES = {
+    "modulus": ("young", "youngs_modulus", "young_modulus", "e", "elastic_modulus",
+                "e_modulus", "emod"),
+    "poisson": ("nu", "poisson_ratio", "poissons_ratio", "v"),
+    "radius": ("r", "curvature_radius", "radius_x", "rx"),
+    "radius_y": ("ry",),
+    "hardness": ("h", "yield", "yield_pressure"),
+    "g0": ("gap", "initial_gap", "approach", "separation"),
+    "load": ("force", "f", "normal_load", "line_load"),
+    "mean_pressure": ("pressure", "pbar", "p_mean", "nominal_pressure"),
+    "pixel_size": ("dx", "spacing", "step", "pixel", "resolution"),
+    "height_unit": ("z_unit", "unit", "units"),
+    "positions": ("y", "sections", "rows", "y_positions"),
+    "name": ("solver", "method"),
+    "workers": ("jobs", "processes", "n_jobs", "threads"),
+}
+
+
+def _by_meaning(section: str, key: str) -> list[str]:
+    """The schema key of ``section`` that ``key`` means (an alias), as a one-item list."""
+    k = key.lower().replace("-", "_").replace("'", "")
+    return [name for name, aliases in KEY_ALIASES.items()
+            if k in aliases and name in SCHEMA[section]][:1]
+
+
 def load_config_file(path) -> dict:
     """Read a TOML config into {"section.key": value}, refusing unknown keys."""
     path = Path(path)
@@ -183,7 +210,8 @@ def load_config_file(path) -> dict:
             raise ConfigError(f"{where}: [{section}] must be a table")
         for key, value in table.items():
             if key not in SCHEMA[section]:
-                close = difflib.get_close_matches(key, SCHEMA[section], n=1)
+                close = _by_meaning(section, key) or difflib.get_close_matches(
+                    key, SCHEMA[section], n=1)
                 if not close:
                     close = [k.split(".")[1] for k in difflib.get_close_matches(
                         f"{section}.{key}", _all_keys(), n=1)]

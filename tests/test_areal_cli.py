@@ -61,8 +61,9 @@ def test_load_control_layout_and_force(cli, map64, tmp_path):
         assert ds[name].dims == (), name
     assert ds["row_line_load"].dims == ("y",)
     for name in ds.variables:
-        assert ds[name].attrs.get("units"), name
+        assert ds[name].attrs.get("units") or name == "status_message", name
         assert ds[name].attrs.get("long_name"), name
+    assert "units" not in ds["status_message"].attrs  # text has no unit
     assert ds["pressure"].attrs["units"] == "MPa" and ds["force"].attrs["units"] == "N"
     assert ds["row_line_load"].attrs["units"] == "N/mm"
     # provenance, as the section mode writes it

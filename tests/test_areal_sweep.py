@@ -159,7 +159,8 @@ def test_cli_areal_sweep_end_to_end(small_map, tmp_path):
                      "max_pressure", "stiffness", "status", "target_mean_pressure"):
             assert ds[name].dims == ("step",)
         for name in ds.variables:
-            assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+            assert ("units" in ds[name].attrs) == (name != "status_message"), name
+            assert "long_name" in ds[name].attrs, name
         assert ds["force"].attrs["units"] == "N"
         assert ds["stiffness"].attrs["units"] == "N/mm"
         np.testing.assert_allclose(ds["mean_pressure"].values, np.geomspace(1, 100, 5),

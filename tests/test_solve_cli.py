@@ -113,9 +113,10 @@ def test_netcdf_layout_and_attributes(tmp_path):
     ds = solve([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
                 "--fields"], tmp_path)
     for name in list(ds.data_vars) + list(ds.coords):
-        assert ds[name].attrs["units"] == VARIABLE_ATTRS[name][0], name
+        assert ds[name].attrs.get("units", "") == VARIABLE_ATTRS[name][0], name
         assert ds[name].attrs["long_name"] == VARIABLE_ATTRS[name][1], name
     assert ds.force.attrs["units"] == "N/mm"
+    assert "units" not in ds["status_message"].attrs  # text has no unit (issue 20)
     assert ds.pressure.dims == ("section", "x")
     a = ds.attrs
     assert a["source"].startswith("roughcontact ")

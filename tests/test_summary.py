@@ -129,7 +129,10 @@ def test_every_variable_and_coordinate_has_units_and_long_name(liner):
     assert {"x", "y", "row", "pressure", "initial_gap", "final_gap", "force"} <= set(names)
     for name in names:
         attrs = ds[name].attrs
-        assert attrs.get("units"), f"{name} has no units"
+        if name == "status_message":  # text: no units attribute (CF's "1" is dimensionless)
+            assert "units" not in attrs
+        else:
+            assert attrs.get("units"), f"{name} has no units"
         assert attrs.get("long_name"), f"{name} has no long_name"
     assert ds.pressure.attrs["units"] == "MPa" and ds.x.attrs["units"] == "mm"
     assert ds.contact_fraction.attrs["units"] == "1"

@@ -290,7 +290,8 @@ def test_liner_sweep_file_layout(liner_sweep):
     for name in ("rms_slope", "kappa", "kappa_points", "y", "row"):
         assert ds[name].dims == ("section",)
     for name in ds.variables:
-        assert "units" in ds[name].attrs and "long_name" in ds[name].attrs, name
+        assert ("units" in ds[name].attrs) == (name != "status_message"), name  # text: none
+        assert "long_name" in ds[name].attrs, name
     np.testing.assert_allclose(ds["force"].values, np.broadcast_to(ds["load"].values, (3, 4)),
                                rtol=1e-9)
     assert list(ds["row"].values) == [0, 351, 701]  # SPEC Sec. 5a: 0.4 mm -> row 351

@@ -195,15 +195,25 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
 
         yield count
         return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                  transient=True) as progress:
-        task = progress.add_task(description, total=total)
+    # the estimate of the time left is rich's (a moving average of the recent speed);
+    # `detail` holds a line from the item (e.g. the areal solver's residual), plain text
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
+                  TimeRemainingColumn(), TextColumn("{task.fields[detail]}", markup=False),
+                  console=console, transient=True) as progress:
+        task = progress.add_task(description, total=total, detail="")
 
         def tick(i, n, item):
             done[0] = i
-            progress.update(task, completed=i)
+            progress.update(task, completed=i, detail=getattr(item, "progress_detail", ""))
 
         yield tick

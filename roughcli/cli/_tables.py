@@ -50,9 +50,9 @@ def flat_edge_hint(attrs) -> str:
     body on a flat counter-body carries its load to wherever the profile was cut."""
     if str(attrs.get("reduced_radius_mm", "")) != "inf":
         return ""
-    return (" -- both bodies are flat here (no --radius1/--radius2): give the part's real "
-            "radius with --radius1 (e.g. a liner's bore radius in mm; its form is still "
-            "removed by --form), or --boundary periodic if the map tiles")
+    return ("; here both bodies are flat (no radius given), and a flat body always loads "
+            "the ends of its cut: give the part's real radius, e.g. --radius1 40 for a "
+            "liner of 80 mm bore (the form is still removed by --form)")
 
 
 def middle_truncate(text: str, width: int = _FILE_WIDTH) -> str:

@@ -16,6 +16,7 @@ import typer
 from roughcli.cli._app import (
     EXIT_FAILED_SECTIONS,
     Terminated,
+    fail,
     guarded,
     read_input,
     report_internal_errors,
@@ -57,11 +58,15 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
 
     done = [0]
     total = 1 + int(prep.section_rows.size)
+    what = "areal solve" + (", then sections" if total > 1 else "")
     try:
-        with progress_callback(console, "areal solve, then sections", total, quiet,
-                               done) as callback:
+        with progress_callback(console, what, total, quiet, done) as callback:
             result = guarded(debug, run_areal, prep, command_line=command_line,
-                             on_step_done=callback)
+                             on_step_done=callback,
+                             on_iteration=lambda k, n, r: callback(done[0], total, _Detail(
+                                 f"iteration {k}: residual {r:.3g} x tol")))
+        if not result.success:
+            _areal_failed(result, console, debug)
         ds = result.to_dataset()
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
                           compress=bool(cfg["output.compress"]), expect=out_state)
@@ -95,12 +100,32 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
+class _Detail:
+    """An item for the progress callback that only updates the bar's detail text."""
+
+    def __init__(self, text: str):
+        self.progress_detail = text
+
+
+def _areal_failed(result, console, debug: bool) -> None:
+    """The areal solve (one problem) failed: exit 1 without --strict and write nothing.
+
+    Its pressure, gap and displacement would be NaN or unconverged, not a result; the
+    status says why (README "Errors and exit codes": 1). An internal error (a bug) says so.
+    """
+    report_internal_errors(console, [("areal", result.scalars["status"],
+                                      result.scalars["status_message"], "")], debug)
+    fail(f"the areal solve failed ({result.scalars['status_message']}); no output written: "
+         f"its fields would not be a result; raise --max-iter (or --tol) and run again",
+         EXIT_FAILED_SECTIONS)
+
+
 def areal_batch_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
     """The table of ``batch --areal`` and its warnings; exit 1 with ``strict`` on failures."""
     from roughcli.solvers import SUCCESS_STATUSES
 
     if not quiet:
-        for t in areal_tables(ds):
+        for t in areal_tables(ds, width=console.width):
             console.print(t)
         console.print(f"wrote {written}", markup=False)
     bad = [(str(n), str(e)) for n, st, e in zip(ds["file"].values, ds["file_status"].values,
@@ -178,13 +203,13 @@ def areal_json(ds) -> str:
     return json.dumps(payload, indent=2, default=str)
 
 
-def areal_tables(ds):
+def areal_tables(ds, *, all_rows: bool = False, width: int | None = None):
     """Rich tables: the areal line(s), and the sections-vs-areal table when present."""
+    from rich.console import Group
     from rich.markup import escape
     from rich.table import Table
-    from rich.text import Text
 
-    from roughcli.cli._tables import short_names
+    from roughcli.cli._tables import Col, build_tables, short_names
     from roughcli.results.areal import comparison_rows
 
     a = ds.attrs
@@ -195,27 +220,25 @@ def areal_tables(ds):
               else f"batch of {len(rows)} files")
     title = (f"{source}: areal, {a.get('control', '')} control, {a.get('boundary', '')} "
              f"boundary, E' = {float(a.get('contact_modulus_MPa', 'nan')):.6g} MPa")
-    table = Table(title=Text(title), title_justify="left")
-    cols = [("force\n[N]", "force", "{:.5g}"), ("p mean\n[MPa]", "mean_pressure", "{:.5g}"),
-            ("p max\n[MPa]", "max_pressure", "{:.5g}"),
-            ("contact\n[%]", "contact_fraction", "{:.3%}"),
-            ("mean gap\n[mm]", "mean_gap", "{:.3e}"), ("g0\n[mm]", "g0", "{:.3e}"),
-            ("edge\n[1]", "edge_load_share", "{:.2f}"), ("iter.", "iterations", "{}"),
-            ("time\n[s]", "solve_time", "{:.2f}"), ("status", "status_message", "{}")]
+    cols = [Col("force", "force", "{:.5g}", "N", 0),
+            Col("p mean", "mean_pressure", "{:.5g}", "MPa", 1),
+            Col("p max", "max_pressure", "{:.5g}", "MPa", 0),
+            Col("contact", "contact_fraction", "{:.3%}", "%", 0),
+            Col("mean gap", "mean_gap", "{:.4g}", "length", 2),
+            Col("g0", "g0", "{:.4g}", "length", 2),
+            Col("edge", "edge_load_share", "{:.2f}", "1", 3),
+            Col("iter.", "iterations", "{}", "", 4),
+            Col("time", "solve_time", "{:.2f}", "s", 4),
+            Col("status", "status_message", "{}", "", 1, text=True)]
     hardness = a.get("hardness_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share of the map
-        table.title.append(f", H = {float(hardness):.6g} MPa")
-        cols.insert(4, ("plastic\n[%]", "plastic_fraction", "{:.3%}"))
+        title += f", H = {float(hardness):.6g} MPa"
+        cols.insert(4, Col("plastic", "plastic_fraction", "{:.3%}", "%", 1))
     if rows[0][0] is not None:
-        cols.insert(0, ("file", None, "{}"))
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head in ("status", "file") else "right")
-    for name, row in rows:
-        cells = []
-        for _, key, fmt in cols:
-            v = name if key is None else row.get(key)
-            cells.append("nan" if v is None else fmt.format(v))
-        table.add_row(*(escape(c) for c in cells))
+        cols.insert(0, Col("file", "file", "{}", "", 0, text=True))
+    table_rows = [({"file": name} if name is not None else {}) | row for name, row in rows]
+    table = Group(*build_tables(title, cols, table_rows, all_rows=all_rows, width=width,
+                                what="files"))
     tables = [table]
     comp = comparison_rows(ds) if rows[0][0] is None else []
     if comp:
@@ -246,7 +269,7 @@ def print_areal_summary(ds, fmt: str, console, written=None):
         return
     if fmt == "none":
         return
-    for t in areal_tables(ds):
+    for t in areal_tables(ds, width=console.width):
         console.print(t)
     if written is not None:
         console.print(f"wrote {written}", markup=False)

@@ -278,19 +278,6 @@ def _check_room(folder: Path, nbytes: int, path: Path) -> None:
         )
 
 
-def _without_text_units(ds):
-    """``ds`` (a shallow copy) with no ``units`` attribute on text variables (a message or
-    a file name has no unit; CF's "1" means dimensionless, which text is not)."""
-    text = [name for name, v in ds.variables.items()
-            if v.dtype.kind in "OSU" and "units" in v.attrs]
-    if not text:
-        return ds
-    ds = ds.copy(deep=False)
-    for name in text:
-        ds[name].attrs.pop("units", None)
-    return ds
-
-
 def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False,
                  expect=_UNSET) -> Path:
     """Write ``ds`` to ``path`` atomically (temporary file + rename).
@@ -301,7 +288,6 @@ def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False,
     folder has room for it.
     """
     path = check_output_path(path, overwrite)
-    ds = _without_text_units(ds)
     encoding = _encoding(ds, compress)
 
     def write(tmp):

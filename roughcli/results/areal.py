@@ -52,7 +52,7 @@ AREAL_VARIABLE_ATTRS = {
     "max_contact_gap": ("mm", "largest |gap| on contact nodes"),
     "max_complementarity": ("N/mm", "largest |p_i e_i| (MPa mm)"),
     "status": ("1", "solver status code"),
-    "status_message": ("1", "solver status message"),
+    "status_message": ("", "solver status message"),  # text: no units attribute
     "iterations": ("1", "solver iterations (conjugate-gradient steps)"),
     "solve_time": ("s", "wall-clock time of the areal solve"),
     "edge_load_share": ("1", "share of the normal force on the outer 10 % frame of the map"),
@@ -85,7 +85,7 @@ SUMMARY_UNITS = {name: AREAL_VARIABLE_ATTRS[name][0] for name in AREAL_SCALARS} 
 
 def _attrs(name):
     units, long_name = AREAL_VARIABLE_ATTRS[name]
-    return {"units": units, "long_name": long_name}
+    return ({"units": units} if units else {}) | {"long_name": long_name}  # text: no units
 
 
 @dataclass(frozen=True)

@@ -192,7 +192,7 @@ def fd_check(force, g0, stiffness, same_set) -> np.ndarray:
 
 def _attrs(name, table=None):
     units, long_name = (SWEEP_ATTRS if table is None else table)[name]
-    return {"units": units, "long_name": long_name}
+    return ({"units": units} if units else {}) | {"long_name": long_name}  # text: no units
 
 
 def areal_rms_slope(heights: np.ndarray, dx: float, dy: float) -> float:

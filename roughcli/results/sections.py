@@ -32,7 +32,7 @@ VARIABLE_ATTRS = {
     "max_contact_gap": ("mm", "largest |gap| on contact nodes"),
     "max_complementarity": ("N/mm", "largest |p_i e_i|"),
     "status": ("1", "solver status code"),
-    "status_message": ("1", "solver status message"),
+    "status_message": ("", "solver status message"),  # text: no units attribute
     "iterations": ("1", "solver iterations"),
     "solve_time": ("s", "wall-clock time of the solve"),
     "filled_points": ("1", "invalid points filled by interpolation"),
@@ -193,7 +193,7 @@ def failed_section(row, y, status, message, highest_asperity=math.nan, n=0,
 
 def _attrs(name):
     units, long_name = VARIABLE_ATTRS[name]
-    return {"units": units, "long_name": long_name}
+    return ({"units": units} if units else {}) | {"long_name": long_name}  # text: no units
 
 
 def to_dataset(results: list[SectionResult], x: np.ndarray | None, attrs: dict):

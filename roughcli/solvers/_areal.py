@@ -117,8 +117,12 @@ class ArealBackend:
 
     name = "areal"
 
-    def __init__(self, operator: ArealOperator, *, tol: float, max_iter: int | None):
+    def __init__(self, operator: ArealOperator, *, tol: float, max_iter: int | None,
+                 on_iteration=None):
         self.operator = operator
+        # on_iteration(step, max_iter, worst / threshold): after each Polonsky-Keer step of
+        # this grid (not the coarse starts), for a progress display; None: not called
+        self.on_iteration = on_iteration
         self.tol = float(tol)
         self.max_iter = _DEFAULT_MAX_ITER if max_iter is None else int(max_iter)
         self.sparse_max = _SPARSE_MAX
@@ -409,6 +413,8 @@ class ArealBackend:
                     u = op.matvec(p.reshape(shape)).ravel()  # drift-free, for the test
                     fresh, since_refresh = True, 0
                     continue
+            if self.on_iteration is not None:
+                self.on_iteration(step, self.max_iter, worst / thr if thr > 0 else math.inf)
             open_pl = pl[w[pl] + g0_cur > 0] if pl.size else pl
             if not fi.size:
                 # nothing free to move: let the violating nodes in by one local step

@@ -30,7 +30,8 @@ DEFAULT_TOL = 1e-9
 def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = None,
                 force: float | None = None, hardness: float | None = None,
                 tol: float = DEFAULT_TOL, max_iter: int | None = None,
-                initial_pressure: np.ndarray | None = None) -> ContactSolution:
+                initial_pressure: np.ndarray | None = None,
+                on_iteration=None) -> ContactSolution:
     """Frictionless normal contact of the whole map, solved exactly.
 
     Parameters
@@ -55,6 +56,9 @@ def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = 
         Warm start, e.g. the previous step of a sweep: seeds the Polonsky-Keer iteration
         instead of the coarse-to-fine start (clipped to [0, hardness]). Only the steps
         taken depend on it: the acceptance test, hence the answer to ``tol``, is the same.
+    on_iteration : callable(step, max_iter, residual), optional
+        Called after each iteration of the solve, ``residual`` being the largest gap or
+        penetration relative to the tolerance (converged at <= 1): for a progress display.
 
     Returns
     -------
@@ -95,7 +99,7 @@ def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = 
                                  f"got {initial_pressure.shape}")
         if not np.all(np.isfinite(initial_pressure)) or np.any(initial_pressure < 0):
             raise ParameterError("`initial_pressure` must be finite and non-negative (MPa)")
-    backend = ArealBackend(operator, tol=tol, max_iter=max_iter)
+    backend = ArealBackend(operator, tol=tol, max_iter=max_iter, on_iteration=on_iteration)
     start = time.perf_counter()
     result = run_backend(backend.solve, gap, g0=g0, force=force, hardness=hardness,
                          initial_pressure=initial_pressure)
