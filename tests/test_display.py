@@ -1,0 +1,301 @@
+"""What a person sees in the terminal (issue 20): tables, units, markup, messages, help.
+
+Expected values are written out here (closed forms, hand-computed rows, literal strings),
+never taken from the module under test.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+from conftest import CONFIGS, SAMPLE_DATA, small_heights_um, stderr_of, unwrap, write_csv
+
+# --- tables: condensed above 50 rows, bounded rendering -------------------------------
+
+
+def _table_lines(text: str) -> list[str]:
+    """The body lines (│ ... │) of the first table in ``text``."""
+    first = text.split("distribution over all")[0]
+    return [ln for ln in first.splitlines() if ln.startswith("│")]
+
+
+LOADS = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]  # 8 rows x 7 loads = 56 table rows > 50
+
+
+def test_sweep_table_is_condensed_above_50_rows(cli, small_map_csv):
+    res = cli("sweep", small_map_csv, "--all-sections", "--loads", ",".join(map(str, LOADS)),
+              "-o", "s.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    err = stderr_of(res)
+    body = _table_lines(err)
+    assert len(body) == 10 + 1 + 5  # 10 first rows, the ⋮ row, 5 last: never 56
+    assert "⋮" in body[10]
+    assert "10 first and 5 last of 56 steps" in unwrap(err)
+    # the distribution line of the load column: min, median, max of 8 x LOADS
+    dist = err.split("distribution over all 56 steps")[1]
+    line = next(ln for ln in dist.splitlines() if "load [N/mm]" in ln)
+    assert re.findall(r"\d+(?:\.\d+)?", line.split("load [N/mm]")[1]) == ["1", "4", "7"]
+
+
+def test_all_rows_prints_every_row(cli, small_map_csv):
+    res = cli("sweep", small_map_csv, "--all-sections", "--loads", ",".join(map(str, LOADS)),
+              "-o", "s.nc", "--all-rows")
+    assert res.exit_code == 0, stderr_of(res)
+    assert len(_table_lines(stderr_of(res))) == 56
+    assert "distribution over all" not in stderr_of(res)
+
+
+def test_rendered_rows_are_bounded_for_a_large_table():
+    """The renderer's work does not grow with the row count (the 4212-row sweep table cost
+    more than the sweep: issue 20)."""
+    from roughcli.cli._tables import Col, build_tables, rendered_rows
+
+    rows = [{"y": 0.001 * i, "force": float(i), "status_message": "converged"}
+            for i in range(5000)]
+    cols = [Col("y", "y", "{:.4f}", "mm", 0), Col("force", "force", "{:.4g}", "N/mm", 0),
+            Col("status", "status_message", "{}", "", 1, text=True)]
+    tables = build_tables("t", cols, rows)
+    assert rendered_rows(tables) == (10 + 1 + 5) + 2  # + one distribution line per number
+    assert rendered_rows(build_tables("t", cols, rows[:50])) == 50  # at the limit: all
+
+
+def test_narrow_terminal_leaves_columns_out_instead_of_squeezing(cli, small_map_csv):
+    """At 80 columns `solve --stress` cells read `3…`: columns now go by priority."""
+    from rich.console import Console
+
+    from roughcli.cli.solve import summary_table
+    from roughcli.plots import open_result
+
+    res = cli("solve", small_map_csv, "--sections", "0,0.02", "--g0", "0", "--stress",
+              "-o", "r.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    ds = open_result(cli.folder / "r.nc")
+    out = io.StringIO()
+    console = Console(file=out, width=80, emoji=False)
+    console.print(summary_table(ds, width=80))
+    text = out.getvalue()
+    assert "…" not in text
+    assert max(len(ln) for ln in text.splitlines()) <= 80
+    assert "columns not shown at this width:" in text
+    assert "vM max" in text or "vM max" in text.split("not shown")[1]
+
+
+def test_batch_rows_show_basenames(cli, tmp_path):
+    from roughcli.cli._tables import middle_truncate, short_names
+
+    a = tmp_path / "a" / "deep" / "folder"
+    a.mkdir(parents=True)
+    paths = [write_csv(a / f"m{i}.csv", small_heights_um()) for i in range(2)]
+    res = cli("batch", *paths, "--sections", "0", "--g0", "0", "-o", "b.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    err = stderr_of(res)
+    assert "│ m0.csv" in err and "│ m1.csv" in err
+    assert short_names(["/x/a/m.csv", "/x/b/m.csv"]) == ["a/m.csv", "b/m.csv"]
+    assert middle_truncate("a" * 30 + "b" * 30, 11) == "aaaaa…bbbbb"
+
+
+# --- user text is never markup ------------------------------------------------------------
+
+
+def test_user_text_is_not_read_as_markup_or_emoji(cli, tmp_path):
+    res = cli("sweep", tmp_path / "x.csv", "--loads", "1:100:8")
+    assert res.exit_code == 2
+    err = unwrap(stderr_of(res))
+    assert "1:100:8" in err and "\U0001f4af" not in err
+    path = write_csv(tmp_path / "run:100:[bold]a.csv", small_heights_um())
+    res = cli("solve", path, "--sections", "0", "--g0", "0", "-o", "r.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert "run:100:[bold]a.csv" in err and "\U0001f4af" not in err
+
+
+# --- display units --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mm, shown", [(1.8282e-05, "18.28 nm"), (0.018282, "18.28 um"),
+                                       (2.5, "2.5 mm"), (1e-3, "1 um"), (0.0, "0 mm"),
+                                       (-3e-4, "-300 nm")])
+def test_format_length(mm, shown):
+    from roughcli.results.report import format_length
+
+    assert format_length(mm) == shown
+
+
+def test_table_shows_um_and_the_file_keeps_mm(cli, small_map_csv):
+    import xarray as xr
+
+    res = cli("solve", small_map_csv, "--sections", "0", "--g0", "0", "-o", "r.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "r.nc") as ds:
+        peak_mm = float(ds["highest_asperity"].values[0])
+        assert ds["highest_asperity"].attrs["units"] == "mm"
+    assert 1e-6 <= peak_mm < 1e-3  # the small map's peak: some tenths of a um, so in nm
+    err = stderr_of(res)
+    assert "peak" in err and "[nm]" in err
+    assert f"{peak_mm * 1e6:.4g}" in err  # the peak in nm
+    assert f"{peak_mm:.2e}" not in err  # not in mm, as before
+
+
+def test_info_shows_sq_in_nm(cli):
+    res = cli("info", SAMPLE_DATA / "liner.h5")
+    assert res.exit_code == 0
+    # liner.h5 is scaled to Sq = 0.45 um (README): 450 nm, not 4.5e-04 mm
+    assert "450 nm" in stderr_of(res)
+
+
+# --- -o, failed areal solve, default sections -------------------------------------------
+
+
+def test_output_must_end_in_nc(cli, small_map_csv):
+    before = {p.name for p in cli.folder.iterdir()}
+    res = cli("solve", small_map_csv, "--sections", "0", "--g0", "0", "-o", "out.png")
+    assert res.exit_code == 2
+    assert stderr_of(res).startswith("roughcontact: error: output 'out.png' does not end in "
+                                     ".nc: the result is a NetCDF file; give -o out.nc")
+    assert len(stderr_of(res).strip().splitlines()) == 1
+    assert {p.name for p in cli.folder.iterdir()} == before
+
+
+def test_failed_areal_solve_exits_1_and_writes_nothing(cli, tmp_path, monkeypatch):
+    from conftest import write_h5
+
+    from roughcli.solvers._areal import ArealBackend
+    from roughcli.solvers._common import BackendResult
+
+    def stuck(self, gap, **kwargs):
+        return BackendResult(np.zeros_like(gap), 1e-4, False, 7,
+                             "stopped after 7 steps (test)")
+
+    monkeypatch.setattr(ArealBackend, "solve", stuck)
+    path = write_h5(tmp_path / "m.h5", {"heights": small_heights_um(16, 16)})
+    res = cli("solve", path, "--areal", "--g0", "0", "-o", "a.nc")
+    assert res.exit_code == 1, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert err.startswith("roughcontact: error: the areal solve failed (")
+    assert "no output written" in err
+    assert not (tmp_path / "a.nc").exists()
+
+
+def test_default_sections_are_five_evenly_spaced_rows(cli, small_map_csv):
+    import xarray as xr
+
+    res = cli("solve", small_map_csv, "--g0", "0", "-o", "r.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "r.nc") as ds:
+        # 8 rows: floor(j x 7 / 4 + 1/2), j = 0..4 -> 0, 2, 4, 5, 7 (dy = 0.01 mm)
+        assert ds["row"].values.tolist() == [0, 2, 4, 5, 7]
+        np.testing.assert_allclose(ds["y"].values, [0, 0.02, 0.04, 0.05, 0.07])
+    assert "sections: 5 evenly spaced rows" in unwrap(stderr_of(res))
+    res = cli("solve", small_map_csv, "--g0", "0", "--all-sections", "-o", "all.nc")
+    with xr.open_dataset(cli.folder / "all.nc") as ds:
+        assert ds.sizes["section"] == 8
+
+
+def test_liner_default_sections_are_the_papers(cli):
+    """liner.h5 (702 rows over 0.8 mm): the default is the paper's y = 0, 0.2, ..., 0.8."""
+    import xarray as xr
+
+    res = cli("solve", SAMPLE_DATA / "liner.h5", "-o", "r.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "r.nc") as ds:
+        dy = 0.8 / 701
+        # nearest rows of 0, 0.2, 0.4, 0.6, 0.8 mm: floor(y / dy + 1/2)
+        assert ds["row"].values.tolist() == [int(np.floor(y / dy + 0.5))
+                                             for y in (0, 0.2, 0.4, 0.6, 0.8)]
+
+
+# --- output text ----------------------------------------------------------------------------
+
+
+def test_info_csv_flattens_nested_values(cli):
+    res = cli("info", SAMPLE_DATA / "liner.h5", "-f", "csv")
+    assert res.exit_code == 0
+    assert "{" not in res.stdout and "}" not in res.stdout
+    rows = dict(ln.split(",", 1) for ln in res.stdout.splitlines()[1:])
+    described = json.loads(cli("info", SAMPLE_DATA / "liner.h5", "-f", "json").stdout)
+    assert float(rows["surfaces.raw.sq_mm"]) == pytest.approx(described["surfaces"]["raw"]["sq_mm"])
+
+
+def test_summary_json_lists_units_of_its_own_columns(cli, small_map_csv):
+    res = cli("solve", small_map_csv, "--sections", "0", "--g0", "0", "-o", "r.nc", "-q")
+    assert res.exit_code == 0
+    payload = json.loads(cli("summary", cli.folder / "r.nc", "-f", "json").stdout)
+    assert "max_von_mises" not in payload["units"]  # no --stress: no stress units
+    assert "status_message" not in payload["units"]  # text: no unit
+    assert payload["units"]["force"] == "N/mm"
+
+
+def test_help_has_one_default_style_and_the_sign_of_g0(runner):
+    from roughcli.cli import app
+
+    for command in ("solve", "sweep", "batch", "info", "plot", "summary", "verify"):
+        text = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).output
+        assert "[default:" not in text, command
+    solve_help = unwrap(runner.invoke(app, ["solve", "--help"], env={"COLUMNS": "200"}).output)
+    assert "positive = the bodies are apart" in solve_help
+    assert "Rigid approach" not in solve_help
+    sweep_help = unwrap(runner.invoke(app, ["sweep", "--help"], env={"COLUMNS": "200"}).output)
+    assert "default: every row" not in sweep_help
+    top = unwrap(runner.invoke(app, ["--help"], env={"COLUMNS": "200"}).output)
+    for word in ("solve --areal", "sweep", "batch"):
+        assert word in top
+
+
+@pytest.mark.parametrize("key, meant", [("young", "modulus"), ("E", "modulus"),
+                                        ("youngs_modulus", "modulus"), ("nu", "poisson")])
+def test_unknown_config_key_is_suggested_by_meaning(cli, tmp_path, small_map_csv, key, meant):
+    config = tmp_path / "c.toml"
+    config.write_text(f"[body1]\n{key} = 1\n")
+    res = cli("solve", small_map_csv, "--config", config)
+    assert res.exit_code == 2
+    assert stderr_of(res) == (f"roughcontact: error: config 'c.toml': unknown key {key!r} in "
+                              f"[body1]; did you mean {meant!r}?\n")
+
+
+def test_flat_on_flat_edge_warning_names_the_fix(cli):
+    res = cli("solve", SAMPLE_DATA / "liner.h5", "--sections", "0", "-o", "r.nc", "-q")
+    assert res.exit_code == 0
+    err = unwrap(stderr_of(res))
+    assert "edge loading" in err
+    assert "both bodies are flat (no radius given)" in err and "--radius1" in err
+    # with the paper's radii (1000 mm) the bodies are not flat: no such hint
+    res = cli("solve", SAMPLE_DATA / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+              "--sections", "0", "-o", "p.nc", "-q")
+    assert "both bodies are flat" not in unwrap(stderr_of(res))
+
+
+# --- progress -------------------------------------------------------------------------------
+
+
+def test_areal_progress_says_areal_solve_and_reports_the_residual(cli, tmp_path, monkeypatch):
+    """Before: "areal solve, then sections 0/1" with no section asked for."""
+    import contextlib
+
+    from conftest import write_h5
+
+    import roughcli.cli._options as options
+
+    seen = []
+
+    @contextlib.contextmanager
+    def recorder(console, description, total, quiet, done):
+        seen.append((description, total))
+
+        def tick(i, n, item):
+            done[0] = i
+            seen.append(getattr(item, "progress_detail", None))
+
+        yield tick
+
+    monkeypatch.setattr(options, "progress_callback", recorder)
+    path = write_h5(tmp_path / "m.h5", {"heights": small_heights_um(32, 32)})
+    res = cli("solve", path, "--areal", "--mean-pressure", "10", "-o", "a.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    assert seen[0] == ("areal solve", 1)
+    details = [d for d in seen[1:] if d]
+    assert details and all(re.fullmatch(r"iteration \d+: residual \S+ x tol", d)
+                           for d in details)
