@@ -299,3 +299,22 @@ def test_areal_progress_says_areal_solve_and_reports_the_residual(cli, tmp_path,
     details = [d for d in seen[1:] if d]
     assert details and all(re.fullmatch(r"iteration \d+: residual \S+ x tol", d)
                            for d in details)
+
+
+def test_batch_warnings_name_the_files(cli, tmp_path):
+    import shutil
+
+    import xarray as xr
+
+    for name, src in (("a.h5", "liner.h5"), ("b.h5", "polished.h5")):
+        shutil.copy(SAMPLE_DATA / src, tmp_path / name)
+    res = cli("batch", tmp_path / "a.h5", tmp_path / "b.h5", "--sections", "0,0.4", "-o",
+              "o.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "o.nc") as ds:
+        share = ds["edge_load_share"].values
+        over = (share > float(ds.attrs["edge_load_threshold"])).sum(axis=1)
+    assert over.sum() > 0
+    named = ", ".join(f"{n} ({int(c)})" for n, c in zip(("a.h5", "b.h5"), over) if c)
+    assert f"roughcontact: warning: {int(over.sum())} sections in {named}: edge loading" in \
+        unwrap(stderr_of(res))

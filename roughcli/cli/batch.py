@@ -256,11 +256,16 @@ def batch(
         console.print(f"roughcontact: warning: {len(bad_files)} of {total} files could not be "
                       f"read or solved: {listing}{more}", markup=False, soft_wrap=True)
     if bad_sections:
-        console.print(f"roughcontact: warning: {bad_sections} sections failed (see status and "
-                      f"status_message in {output})", markup=False)
+        which = _files_with(ds, _failed_per_file(ds))
+        console.print(f"roughcontact: warning: {bad_sections} sections failed in {which} (see "
+                      f"status and status_message in {output})", markup=False, soft_wrap=True)
     flagged = int(ds.attrs.get("edge_load_flagged_sections", 0))
     if flagged:
-        console.print(f"roughcontact: warning: {flagged} sections: {ds.attrs['edge_load_warning']}",
+        from roughcli.cli._tables import flat_edge_hint
+
+        which = _files_with(ds, _edge_per_file(ds))
+        console.print(f"roughcontact: warning: {flagged} sections in {which}: "
+                      f"{ds.attrs['edge_load_warning']}{flat_edge_hint(ds.attrs)}",
                       markup=False, soft_wrap=True)
     report_internal_errors(console, _internal_errors(ds, set(str(p) for p in paths)), debug)
     if strict and (bad_files or bad_sections):
@@ -298,6 +303,39 @@ def _failures(ds, names):
         k = int(ds["n_sections"].values[i])
         bad_sections += _failed_sections(ds["status"].values[i][:k], k)
     return bad_files, bad_sections
+
+
+def _files_with(ds, counts) -> str:
+    """``a.h5 (3), b.h5 (1)`` for the files with a nonzero count (at most 5 named)."""
+    from roughcli.cli._tables import short_names
+
+    names = short_names(ds["file"].values)
+    hit = [(n, c) for n, c in zip(names, counts, strict=True) if c]
+    shown = ", ".join(f"{n} ({c})" for n, c in hit[:5])
+    return shown + (f" and {len(hit) - 5} more files" if len(hit) > 5 else "")
+
+
+def _failed_per_file(ds) -> list[int]:
+    out = []
+    for i in range(ds.sizes["file"]):
+        if str(ds["file_status"].values[i]) != "ok":
+            out.append(0)
+            continue
+        k = int(ds["n_sections"].values[i])
+        out.append(_failed_sections(ds["status"].values[i][:k], k))
+    return out
+
+
+def _edge_per_file(ds) -> list[int]:
+    """Sections per file whose edge-load share is over the threshold of the batch."""
+    import numpy as np
+
+    if "edge_load_share" not in ds.variables:
+        return [0] * ds.sizes["file"]
+    share = np.asarray(ds["edge_load_share"].values, dtype=float)
+    share = share.reshape(ds.sizes["file"], -1)
+    threshold = float(ds.attrs.get("edge_load_threshold", np.inf))
+    return [int(np.sum(np.isfinite(r) & (r > threshold))) for r in share]
 
 
 def _failed_sections(status, k: int) -> int:
