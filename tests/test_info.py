@@ -105,7 +105,7 @@ def test_cli_table_and_json(tmp_path):
     res = runner.invoke(app, ["info", str(p)])
     assert res.exit_code == 0, res.output
     assert res.stdout == ""  # the human table goes to stderr, like every command's
-    assert "c.h5 (hdf5)" in res.stderr and "Sq" in res.stderr and "5.0000e-04" in res.stderr
+    assert "c.h5 (hdf5)" in res.stderr and "Sq" in res.stderr and "500 nm" in res.stderr  # 5e-4 mm, in nm
     assert "6 x 8" in res.stderr
     for args in (["--format", "json"], ["--json"]):  # --json: the old, hidden spelling
         res = runner.invoke(app, ["info", str(p), *args])

@@ -79,7 +79,12 @@ def test_json_parses_back_with_units_and_parameters(liner):
     assert res.exit_code == 0, res.output
     payload = json.loads(res.stdout)
     ds = _open(liner)
-    assert payload["units"] == {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()}
+    # the units of the columns the file has (no stress columns without --stress), text
+    # columns (status_message) without a unit (issue 20)
+    present = set(payload["sections"][0])
+    assert payload["units"] == {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()
+                                if col in present and col != "status_message"}
+    assert "max_von_mises" not in payload["units"] and "status_message" in present
     assert payload["units"]["force"] == ds.force.attrs["units"] == "N/mm"
     for i, section in enumerate(payload["sections"]):
         assert section["force"] == float(ds.force.values[i])

@@ -47,9 +47,9 @@ def _one_default_style(param) -> None:
     if value is None or "default" in text.lower() or callable(value):
         return
     if isinstance(value, bool):
-        if not value or param.is_flag and not param.secondary_opts:
-            return
-        value = "on"
+        if not value and not param.secondary_opts:
+            return  # a switch such as --quiet: off unless given
+        value = "on" if value else "off"
     param.help = f"{text.rstrip()} (default: {getattr(value, 'value', value)})".lstrip()
 
 
