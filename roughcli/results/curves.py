@@ -354,6 +354,9 @@ def curve_rows(ds) -> list[dict]:
     batch = "file" in ds.sizes
     values = {name: ds[name].values for name in names}
     dims = {name: ds[name].dims for name in names}  # once: ds[name] builds a DataArray
+    if not batch and all(d in ((), ("section",), ("step",), ("section", "step"))
+                         for d in dims.values()):
+        return _section_step_rows(names, values, dims, ds.sizes["section"], ds.sizes["step"])
     files = [str(v) for v in ds["file"].values] if batch else None
     n_sections = ds["n_sections"].values if batch else None
     n_steps = ds.sizes["step"]
@@ -367,6 +370,24 @@ def curve_rows(ds) -> list[dict]:
                     row[name] = plain_value(values[name][tuple(index[d] for d in dims[name])])
                 rows.append(row)
     return rows
+
+
+def _section_step_rows(names, values, dims, nsec: int, nstep: int) -> list[dict]:
+    """:func:`curve_rows` of one map, column by column (a 4212-row sweep: 0.05 s instead of
+    0.5 s element by element): each column broadcast to (section, step), then listed."""
+    shape = (nsec, nstep)
+    columns = []
+    for name in names:
+        v, d = np.asarray(values[name]), dims[name]
+        a = (v if d == ("section", "step") else v[:, None] if d == ("section",)
+             else v[None, :] if d == ("step",) else v)
+        items = np.broadcast_to(a, shape).ravel().tolist()
+        if v.dtype.kind == "f":
+            items = [None if x != x else x for x in items]  # NaN -> None, as plain_value
+        elif v.dtype.kind == "S":
+            items = [x.decode() for x in items]
+        columns.append(items)
+    return [dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)]
 
 
 def curves_to_json(rows: list[dict], parameters: dict | None = None) -> str:
