@@ -318,3 +318,27 @@ def test_batch_warnings_name_the_files(cli, tmp_path):
     named = ", ".join(f"{n} ({int(c)})" for n, c in zip(("a.h5", "b.h5"), over) if c)
     assert f"roughcontact: warning: {int(over.sum())} sections in {named}: edge loading" in \
         unwrap(stderr_of(res))
+
+
+def test_batch_progress_counts_sections_across_files(cli, tmp_path, monkeypatch):
+    import contextlib
+
+    import roughcli.cli.batch as batch
+
+    details = []
+
+    @contextlib.contextmanager
+    def recorder(console, description, total, quiet, done):
+        def tick(i, n, item):
+            done[0] = i
+            details.append((i, n, getattr(item, "progress_detail", None)))
+
+        yield tick
+
+    monkeypatch.setattr(batch, "progress_callback", recorder)
+    paths = [write_csv(tmp_path / f"m{i}.csv", small_heights_um()) for i in range(3)]
+    res = cli("batch", *paths, "--sections", "0,0.01", "--g0", "0", "-o", "b.nc", "-q",
+              "--workers", "1")
+    assert res.exit_code == 0, stderr_of(res)
+    assert details == [(1, 3, "2 sections solved"), (2, 3, "4 sections solved"),
+                       (3, 3, "6 sections solved")]

@@ -1,7 +1,8 @@
 """The ``roughcontact`` command line: parse, build a config, call the library, report.
 
 Exit codes: 0 success; 1 some sections failed and ``--strict`` was given, a section hit
-an internal error (with or without ``--strict``), or a ``verify`` check failed; 2 bad
+an internal error (with or without ``--strict``), the areal solve of ``solve --areal``
+failed, or a ``verify`` check failed; 2 bad
 input or usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
 (``--debug`` adds the traceback). Result files are written atomically, never partially.
 Each command lives in its own module and registers itself on ``app``; rich is used only

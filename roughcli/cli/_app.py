@@ -1,7 +1,8 @@
 """The Typer app shared by every command, exit codes and the error guard.
 
 Exit codes: 0 success; 1 some sections failed and ``--strict`` was given, a check of
-``verify`` failed, or an internal error (a bug) hit a section, with or without
+``verify`` failed, the areal solve of ``solve --areal`` failed, or an internal error (a
+bug) hit a section, with or without
 ``--strict``; 2 bad input or usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
 (``--debug`` adds the traceback). Result files are written atomically, never partially.
 """

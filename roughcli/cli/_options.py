@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "parse_g0",
+__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "ProgressDetail", "parse_g0",
            "SolverChoice", "DecimalChoice", "DecimalOpt", "LevelChoice", "FilterEndsChoice", "FormOpt", "LambdaCOpt", "LambdaSOpt",
            "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
            "FrictionOpt", "BoundaryChoice", "MissingChoice",
@@ -181,6 +181,13 @@ def build_run_config(config, flags, sections, every, all_sections):
             sections__positions=parse_positions(sections) if sections is not None else None,
             sections__every=every, sections__all=bool(all_sections))
     return cfg
+
+
+class ProgressDetail:
+    """An item for a progress callback that carries the bar's detail text only."""
+
+    def __init__(self, text: str):
+        self.progress_detail = text
 
 
 @contextmanager

@@ -54,7 +54,7 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
         if filled:
             console.print(f"roughcontact: note: {filled} invalid points filled by linear "
                           f"interpolation along x (--missing interpolate)", markup=False)
-    from roughcli.cli._options import progress_callback
+    from roughcli.cli._options import ProgressDetail, progress_callback
 
     done = [0]
     total = 1 + int(prep.section_rows.size)
@@ -63,7 +63,7 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
         with progress_callback(console, what, total, quiet, done) as callback:
             result = guarded(debug, run_areal, prep, command_line=command_line,
                              on_step_done=callback,
-                             on_iteration=lambda k, n, r: callback(done[0], total, _Detail(
+                             on_iteration=lambda k, n, r: callback(done[0], total, ProgressDetail(
                                  f"iteration {k}: residual {r:.3g} x tol")))
         if not result.success:
             _areal_failed(result, console, debug)
@@ -98,13 +98,6 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
         report_internal_errors(console, items, debug)
         if strict:
             raise typer.Exit(EXIT_FAILED_SECTIONS)
-
-
-class _Detail:
-    """An item for the progress callback that only updates the bar's detail text."""
-
-    def __init__(self, text: str):
-        self.progress_detail = text
 
 
 def _areal_failed(result, console, debug: bool) -> None:

@@ -214,7 +214,8 @@ def batch(
         run_batch_ = run_batch
     try:
         with progress_callback(console, "files", total, quiet, done) as callback:
-            ds = guarded(debug, run_batch_, paths, cfg, on_file_done=callback, **kwargs)
+            ds = guarded(debug, run_batch_, paths, cfg,
+                         on_file_done=_counting_sections(callback), **kwargs)
         written = guarded(debug, write_netcdf, ds, output, overwrite=True, compress=compress_out,
                           expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
@@ -303,6 +304,19 @@ def _failures(ds, names):
         k = int(ds["n_sections"].values[i])
         bad_sections += _failed_sections(ds["status"].values[i][:k], k)
     return bad_files, bad_sections
+
+
+def _counting_sections(callback):
+    """The progress callback of files, with the sections solved so far as its detail."""
+    from roughcli.cli._options import ProgressDetail
+
+    solved = [0]
+
+    def on_file_done(i, n, record):
+        solved[0] += len(getattr(record, "sections", None) or ())
+        callback(i, n, ProgressDetail(f"{solved[0]} sections solved"))
+
+    return on_file_done
 
 
 def _files_with(ds, counts) -> str:
