@@ -342,3 +342,25 @@ def test_batch_progress_counts_sections_across_files(cli, tmp_path, monkeypatch)
     assert res.exit_code == 0, stderr_of(res)
     assert details == [(1, 3, "2 sections solved"), (2, 3, "4 sections solved"),
                        (3, 3, "6 sections solved")]
+
+
+def test_progress_bar_shows_the_time_left_and_the_detail(monkeypatch):
+    import sys
+
+    from rich.console import Console
+
+    from roughcli.cli._options import ProgressDetail, progress_callback
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    out = io.StringIO()
+    console = Console(file=out, force_terminal=True, width=150, emoji=False)
+    done = [0]
+    with progress_callback(console, "solving sections", 4, False, done) as tick:
+        tick(1, 4, ProgressDetail("iteration 3: residual 2.5 x tol"))
+        tick(2, 4, object())
+        tick(3, 4, ProgressDetail("iteration 9: residual 1.1 x tol"))
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", out.getvalue())
+    assert done == [3]
+    assert "solving sections" in text and "3/4" in text
+    assert re.search(r"eta \d+:\d\d:\d\d|eta -:--:--", text), text
+    assert "iteration 9: residual 1.1 x tol" in text
