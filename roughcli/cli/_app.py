@@ -1,24 +1,25 @@
 """The Typer app shared by every command, exit codes and the error guard.
 
 Exit codes: 0 success; 1 some sections failed and ``--strict`` was given, a check of
-``verify`` failed, or an internal error (a bug) hit a section, with or without
+``verify`` failed, the areal solve of ``solve --areal`` failed, or an internal error (a
+bug) hit a section, with or without
 ``--strict``; 2 bad input or usage; 130 interrupted (SIGINT); 143 terminated (SIGTERM). Errors are one line on stderr
 (``--debug`` adds the traceback). Result files are written atomically, never partially.
 """
 
 from __future__ import annotations
 
-import sys
 import traceback
 from typing import Annotated
 
 import typer
 
 from roughcli._version import __version__
+from roughcli.cli._signals import Terminated
 from roughcli.errors import RoughContactError
 
 __all__ = ["app", "main", "fail", "guarded", "read_input", "stderr_console", "Terminated", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
-           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "report_internal_errors"]
+           "EXIT_INTERRUPTED", "EXIT_TERMINATED", "report_internal_errors", "stopped", "wrote"]
 
 EXIT_OK = 0
 EXIT_FAILED_SECTIONS = 1
@@ -26,9 +27,37 @@ EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 
+class _OneDefaultStyle(typer.core.TyperGroup):
+    """The command group: defaults appear once, as ``(default: x)`` in an option's help,
+    never also as typer's ``[default: x]``. Typer's marker is turned off on every option
+    of every command, and an option whose help does not name its default gets it
+    appended (a flag that is off unless given gets nothing)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        for command in self.commands.values():
+            for param in command.params:
+                _one_default_style(param)
+
+
+def _one_default_style(param) -> None:
+    if not hasattr(param, "show_default"):
+        return  # an argument
+    param.show_default = False
+    text, value = param.help or "", param.default
+    if value is None or "default" in text.lower() or callable(value):
+        return
+    if isinstance(value, bool):
+        if not value and not param.secondary_opts:
+            return  # a switch such as --quiet: off unless given
+        value = "on" if value else "off"
+    param.help = f"{text.rstrip()} (default: {getattr(value, 'value', value)})".lstrip()
+
+
 app = typer.Typer(
     name="roughcontact",
-    help="Elastic contact pressure of rough surfaces, section by section (plane strain).",
+    cls=_OneDefaultStyle,
+    help="Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify).",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -39,18 +68,12 @@ app = typer.Typer(
 )
 
 
-class Terminated(Exception):
-    """SIGTERM received."""
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 def stderr_console():
     from rich.console import Console
 
-    console = Console(stderr=True, highlight=False)
+    # emoji=False: user text such as `--loads 1:100:8` or a file `run:100:a.csv` is never
+    # turned into an emoji (rich reads `:100:` as one even with markup=False)
+    console = Console(stderr=True, highlight=False, emoji=False)
     if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
         console.width = 160
     return console
@@ -58,6 +81,10 @@ def stderr_console():
 
 def fail(message: str, code: int = EXIT_BAD_INPUT):
     """Print one error line and exit."""
+    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        from roughcli.cli._signals import announce
+
+        announce()
     stderr_console().print(f"roughcontact: error: {message}", markup=False, soft_wrap=True)
     raise typer.Exit(code)
 
@@ -116,16 +143,44 @@ def _main(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                           help="Print the version and exit.")] = False,
 ):
-    """Elastic contact pressure of rough surfaces, section by section (plane strain)."""
+    """Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify)."""
 
 
 def main():
-    """Console-script entry point."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        stderr_console().print("roughcontact: error: interrupted", markup=False)
-        sys.exit(EXIT_INTERRUPTED)
+    """Console-script entry point (:func:`roughcli.cli._entry.main`)."""
+    from roughcli.cli._entry import main as entry
+
+    entry()
+
+
+def stopped(exc: BaseException, progress: str, out_path=None, before=None) -> None:
+    """One line and exit 130/143 for a signal that stopped a command.
+
+    ``progress`` says how far it got (e.g. "after 3 of 5 sections"). With ``out_path``
+    and its :func:`~roughcli.io.output.target_state` ``before`` the run, the line says
+    whether the result had been put in place (complete) before the signal took effect:
+    a write is atomic, so the file is either complete under its name or absent.
+    """
+    code = EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_TERMINATED
+    word = "interrupted" if code == EXIT_INTERRUPTED else "terminated"
+    if out_path is not None:
+        from roughcli.io.output import target_state
+
+        try:
+            changed = target_state(out_path) != before
+        except Exception:
+            changed = False
+        if changed:
+            fail(f"{word} {progress}; {out_path} is complete (written before the signal "
+                 f"took effect)", code)
+    fail(f"{word} {progress}; no output written", code)
+
+
+def wrote(path) -> None:
+    """Record a result file put in place, for the line printed after a later signal."""
+    from roughcli.cli._signals import note_written
+
+    note_written(path)
 
 
 def read_input(debug: bool, prepare, *args):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shlex
-import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -20,6 +19,7 @@ from roughcli.cli._app import (
     guarded,
     report_internal_errors,
     stderr_console,
+    wrote,
 )
 from roughcli.cli._options import (
     AllSectionsOpt,
@@ -77,10 +77,6 @@ __all__ = ["batch", "batch_table"]
 _TABLE_ROWS = 30  # files listed in the table; the rest are counted
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
-
-
 @app.command()
 def batch(
     inputs: Annotated[list[str], typer.Argument(help="Height maps: paths, globs ('data/*.h5', quoted or not) or @list.txt (one path per line, # comments).",
@@ -95,11 +91,11 @@ def batch(
     every: EveryOpt = None,
     config: ConfigOpt = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq of each file (default: auto).", show_default=False)] = None,
+    g0: Annotated[str | None, typer.Option(help="Initial gap g0 in mm at the reference point before loading (displacement control): positive = apart, negative = interference; or 'auto' = 0.2 Sq of each file (default: auto).", show_default=False)] = None,
     load: LoadOpt = None,
     mean_pressure: MeanPressureOpt = None,
     loads: Annotated[str | None, typer.Option(help="Sweep every section over these loads in N/mm, as `sweep --loads` (1,2,5 or 1:100:log12): dimensions (file, section, step) (default: no sweep).", show_default=False)] = None,
-    approaches: Annotated[str | None, typer.Option(help="Sweep every section over these rigid approaches g0 in mm, as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
+    approaches: Annotated[str | None, typer.Option(help="Sweep every section over these initial gaps g0 in mm (positive = apart), as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
     reference_length: ReferenceLengthOpt = None,
     boundary: BoundaryOpt = None,
     modulus1: Modulus1Opt = None,
@@ -145,7 +141,6 @@ def batch(
     section (with its file) on stdout.
     """
     fmt = resolve_format(fmt, json_output)
-    signal.signal(signal.SIGTERM, _on_sigterm)
     if areal:
         from roughcli.cli.areal import LOAD_WITH_AREAL
 
@@ -219,7 +214,8 @@ def batch(
         run_batch_ = run_batch
     try:
         with progress_callback(console, "files", total, quiet, done) as callback:
-            ds = guarded(debug, run_batch_, paths, cfg, on_file_done=callback, **kwargs)
+            ds = guarded(debug, run_batch_, paths, cfg,
+                         on_file_done=_counting_sections(callback), **kwargs)
         written = guarded(debug, write_netcdf, ds, output, overwrite=True, compress=compress_out,
                           expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
@@ -238,6 +234,7 @@ def batch(
         fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
              f"run the same command with --resume to do the rest", code)
 
+    wrote(written)
     if areal:
         from roughcli.cli.areal import areal_batch_report
 
@@ -260,11 +257,16 @@ def batch(
         console.print(f"roughcontact: warning: {len(bad_files)} of {total} files could not be "
                       f"read or solved: {listing}{more}", markup=False, soft_wrap=True)
     if bad_sections:
-        console.print(f"roughcontact: warning: {bad_sections} sections failed (see status and "
-                      f"status_message in {output})", markup=False)
+        which = _files_with(ds, _failed_per_file(ds))
+        console.print(f"roughcontact: warning: {bad_sections} sections failed in {which} (see "
+                      f"status and status_message in {output})", markup=False, soft_wrap=True)
     flagged = int(ds.attrs.get("edge_load_flagged_sections", 0))
     if flagged:
-        console.print(f"roughcontact: warning: {flagged} sections: {ds.attrs['edge_load_warning']}",
+        from roughcli.cli._tables import flat_edge_hint
+
+        which = _files_with(ds, _edge_per_file(ds))
+        console.print(f"roughcontact: warning: {flagged} sections in {which}: "
+                      f"{ds.attrs['edge_load_warning']}{flat_edge_hint(ds.attrs)}",
                       markup=False, soft_wrap=True)
     report_internal_errors(console, _internal_errors(ds, set(str(p) for p in paths)), debug)
     if strict and (bad_files or bad_sections):
@@ -304,6 +306,52 @@ def _failures(ds, names):
     return bad_files, bad_sections
 
 
+def _counting_sections(callback):
+    """The progress callback of files, with the sections solved so far as its detail."""
+    from roughcli.cli._options import ProgressDetail
+
+    solved = [0]
+
+    def on_file_done(i, n, record):
+        solved[0] += len(getattr(record, "sections", None) or ())
+        callback(i, n, ProgressDetail(f"{solved[0]} sections solved"))
+
+    return on_file_done
+
+
+def _files_with(ds, counts) -> str:
+    """``a.h5 (3), b.h5 (1)`` for the files with a nonzero count (at most 5 named)."""
+    from roughcli.cli._tables import short_names
+
+    names = short_names(ds["file"].values)
+    hit = [(n, c) for n, c in zip(names, counts, strict=True) if c]
+    shown = ", ".join(f"{n} ({c})" for n, c in hit[:5])
+    return shown + (f" and {len(hit) - 5} more files" if len(hit) > 5 else "")
+
+
+def _failed_per_file(ds) -> list[int]:
+    out = []
+    for i in range(ds.sizes["file"]):
+        if str(ds["file_status"].values[i]) != "ok":
+            out.append(0)
+            continue
+        k = int(ds["n_sections"].values[i])
+        out.append(_failed_sections(ds["status"].values[i][:k], k))
+    return out
+
+
+def _edge_per_file(ds) -> list[int]:
+    """Sections per file whose edge-load share is over the threshold of the batch."""
+    import numpy as np
+
+    if "edge_load_share" not in ds.variables:
+        return [0] * ds.sizes["file"]
+    share = np.asarray(ds["edge_load_share"].values, dtype=float)
+    share = share.reshape(ds.sizes["file"], -1)
+    threshold = float(ds.attrs.get("edge_load_threshold", np.inf))
+    return [int(np.sum(np.isfinite(r) & (r > threshold))) for r in share]
+
+
 def _failed_sections(status, k: int) -> int:
     """Sections (of k) with a failed solve; a sweep's section fails if any step did."""
     import numpy as np
@@ -321,15 +369,20 @@ def batch_table(ds, max_rows: int = _TABLE_ROWS):
     import numpy as np
     from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
+
+    from roughcli.cli._tables import short_names
 
     n = ds.sizes["file"]
+    names = short_names(ds["file"].values[:min(n, max_rows)])
     sweep = f", sweep of {ds.sizes['step']} steps" if "step" in ds.sizes else ""
-    table = Table(title=f"{n} files, solver {ds.attrs.get('solver', '?')}, "
-                        f"{ds.attrs.get('control', '?')} control{sweep}", title_justify="left")
+    table = Table(title=Text(f"{n} files, solver {ds.attrs.get('solver', '?')}, "
+                             f"{ds.attrs.get('control', '?')} control{sweep}"),
+                  title_justify="left")
     for head in ("file", "sections", "failed", "force\n[N/mm]", "p max\n[MPa]", "status"):
         table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
     for i in range(min(n, max_rows)):
-        name = str(ds["file"].values[i])
+        name = names[i]
         if str(ds["file_status"].values[i]) != "ok":
             table.add_row(escape(name), "0", "-", "-", "-", escape(str(ds["file_error"].values[i])))
             continue
