@@ -106,8 +106,8 @@ def test_headerless_xz_refusal_says_how(tmp_path):
     p.write_text("\n".join(f"{0.5 * i!r} {float(np.sin(i))!r}" for i in range(20)) + "\n")
     with pytest.raises(InputFormatError, match="pass --length-unit and --height-unit"):
         read_heightmap(p)
-    with pytest.raises(InputFormatError, match="pass --length-unit and --height-unit"):
-        read_heightmap(p, ReadOptions(length_unit="um"))  # both are needed
+    with pytest.raises(InputFormatError, match=r"scan, pass --height-unit \(the file states"):
+        read_heightmap(p, ReadOptions(length_unit="um"))  # names the one still missing
     hm = read_heightmap(p, ReadOptions(length_unit="um", height_unit="nm"))
     assert hm.dx == pytest.approx(0.5e-3)
     np.testing.assert_allclose(hm.heights[0], np.sin(np.arange(20)) * 1e-6)

@@ -30,7 +30,7 @@ TABLE: list[tuple] = []
 WITH_METADATA = [
     "gwyddion-export-english.txt", "gwyddion-export-german.txt", "matrix-6.txt",
     "txt_example.txt", "matrix-4.txt.gz", "hfm-1.hfm", "nc-1.nc", "sdf-1.sdf", "top-1.top",
-    "frt-2.frt", "opdx-3.opdx", "di-3.di", "dektak-1.csv",
+    "frt-2.frt", "opdx-3.opdx", "di-3.di", "dektak-1.csv", "tmd-1.tmd",
 ]
 # SurfaceTopography does not read .gz: _theirs gives it the decompressed copy.
 # dektak-1.csv: its printed x is not uniform (SurfaceTopography says so too); --resample.
@@ -146,13 +146,15 @@ def test_nonsense_is_refused_in_one_line():
 
 
 def test_second_reader_is_named(tmp_path):
-    # xy-2.txt has a 'µm µm' unit line and a point count: the native reader refuses it,
-    # SurfaceTopography reads it, and the metadata says so.
+    # an 'x y' label line the native readers do not know: the matrix reader refuses it,
+    # SurfaceTopography reads it, and the metadata say so
+    p = tmp_path / "labelled.txt"
+    p.write_text("x y\n0 1\n1 2\n2 1.5\n3 1\n")
     with pytest.raises(MetadataError, match="--height-unit"):
-        read_heightmap(DATA / "xy-2.txt")
-    hm = read_heightmap(DATA / "xy-2.txt", ReadOptions(height_unit="um", resample=True))
+        read_heightmap(p)
+    hm = read_heightmap(p, ReadOptions(height_unit="um", resample=True))
     assert hm.metadata["reader"] == "surfacetopography"
-    assert "native csv reader refused it" in hm.metadata["reader_note"]
+    assert hm.metadata["reader_note"] == "native csv reader refused it (line 1: 'x' is not a number)"
 
 
 def test_corrupt_di_is_one_line(tmp_path):

@@ -35,7 +35,8 @@ SKIPPED = 6  # mostly invalid points: recorded, not solved
 
 # areal maps (at least 2 rows) and the flags their files do not say themselves
 AREAL = {
-    "matrix-6.txt": [],
+    # heights of metres (11 m range): a solve refuses them until --height-unit m confirms
+    "matrix-6.txt": ["--height-unit", "m"],
     "txt_example.txt": [],
     "matrix-4.txt.gz": [],
     "nc-1.nc": [],

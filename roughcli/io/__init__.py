@@ -41,7 +41,7 @@ from roughcli.io._asciiexport import AsciiExportReader
 from roughcli.io._asciiexport import sniff as sniff_ascii_export
 from roughcli.io._csv import CsvReader, NotNumericError
 from roughcli.io._hdf5 import Hdf5Reader
-from roughcli.io._linescan import UNIFORM_TOLERANCE, LinescanReader
+from roughcli.io._linescan import UNIFORM_TOLERANCE, LinescanReader, column_header
 from roughcli.io._netcdf import NetcdfReader
 from roughcli.io._stylus import DektakReader, HfmReader, is_dektak
 from roughcli.io._surfacetopography import (
@@ -181,6 +181,8 @@ def _text_kind(path: Path, gz: bool, default: str, options: ReadOptions | None) 
     if sniff_ascii_export(lines):
         return "ascii-export"
     complete = lines[:-1] if len(head) == 16384 else lines  # the last line may be cut
+    if column_header(complete[:50]) is not None:  # 'µm µm' or 'X_(microns),y1' first
+        return "linescan"
     if looks_like_points(complete[:200]):
         return "xyz"
     if (options or ReadOptions()).decimal != "," and _xz_pairs(complete, path.name,
@@ -192,8 +194,9 @@ def _text_kind(path: Path, gz: bool, default: str, options: ReadOptions | None) 
 def _xz_pairs(lines, name, options) -> bool:
     """A header-less two-column matrix whose first column increases is an x, z scan.
 
-    True (read it as a line scan) when the first column is strictly increasing and
-    uniform and the user gave both units; refused when it increases otherwise.
+    True (read it as a line scan) when the first column is strictly monotonic, the user
+    gave both units and the x is uniform or ``--resample`` is given; otherwise refused,
+    naming every flag still missing (``--resample`` for a non-uniform x).
     """
     data = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")][:50]
     if len(data) < 3:
@@ -213,10 +216,18 @@ def _xz_pairs(lines, name, options) -> bool:
         return False
     h = (first[-1] - first[0]) / (first.size - 1)
     uniform = np.abs(first - (first[0] + h * np.arange(first.size))).max() <= UNIFORM_TOLERANCE * abs(h)
-    if uniform and options.length_unit and options.height_unit:
+    flags = [f for f, given in (("--length-unit", options.length_unit),
+                                ("--height-unit", options.height_unit)) if not given]
+    if not flags and (uniform or options.resample):
         return True
-    how = ("pass --length-unit and --height-unit to read it as a line scan (its x is "
-           "uniform), or add" if uniform else "add")
+    if uniform:
+        how = (f"pass {' and '.join(flags)} (the file states no units) to read it as a line "
+               f"scan, or add")
+    else:
+        flags = [*flags, *([] if options.resample else ["--resample"])]
+        how = (f"pass {', '.join(flags[:-1]) + ' and ' if len(flags) > 1 else ''}{flags[-1]} "
+               f"to read it as a line scan (its x is not uniform: --resample interpolates "
+               f"it linearly onto uniform x), or add")
     raise InputFormatError(
         f"{name!r} has two columns and the first one increases like x: if it is a line "
         f"scan, {how} the header line '# columns = x [mm], z [um]' (with your units) or use "
@@ -277,7 +288,8 @@ def reader_for(path: Path, options: ReadOptions | None = None) -> Reader:
     return reader
 
 
-def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> HeightMap:
+def read_heightmap(path, options: ReadOptions | None = None, rows=None, *,
+                   refuse_implausible: bool = False) -> HeightMap:
     """Read a height map [mm] from ``path``.
 
     Parameters
@@ -287,6 +299,10 @@ def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> Heigh
     rows : sequence of int, optional
         Read only these rows where the format allows it (HDF5, NetCDF); others read
         everything.
+    refuse_implausible : bool
+        An implausible pixel size or height range (:func:`check_plausible`) that no flag
+        of the user's gave or confirmed raises :class:`MetadataError` (a solve) instead
+        of an :class:`ImplausibleMetadataWarning` (``info``, the library default).
     """
     path = check_path(Path(path))
     options = options or ReadOptions()
@@ -305,8 +321,19 @@ def read_heightmap(path, options: ReadOptions | None = None, rows=None) -> Heigh
     except InputFormatError as native_error:
         hm = _second_reader(path, reader, options, rows, native_error)
     _refuse_inf(hm.heights, path)
-    check_plausible(hm, path)
+    hm = _flag_provenance(hm, options)
+    check_plausible(hm, path, options, refuse=refuse_implausible)
     return hm
+
+
+def _flag_provenance(hm, options):
+    """``hm`` whose provenance names --pixel-size where that flag gave or confirmed dx."""
+    given = options.pixel_size
+    if given is None or not np.isclose(hm.dx, given, rtol=1e-6, atol=0):
+        return hm
+    prov = dict(hm.metadata.get("provenance") or {})
+    prov["pixel_size"] = "--pixel-size"
+    return replace(hm, metadata={**hm.metadata, "provenance": prov})
 
 
 def _second_reader(path, reader, options, rows, native_error):

@@ -34,7 +34,7 @@ import numpy as np
 
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import Reader
-from roughcli.io.metadata import resolve_height_unit, resolve_spacing
+from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
 from roughcli.io.text import open_text
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
@@ -135,8 +135,9 @@ def _read_gwyddion(lines, name, options):
         h, _ = _length(found["height"], "Height", name, where["height"][0])
         file_dy = h / ny
         prov["pixel_size_y"] = f"line {where['height'][0]} {where['height'][1]!r} / {ny} rows"
-    dx, dy = resolve_spacing(file_dx, file_dy, options, name, ny == 1)
-    unit, factor = resolve_height_unit(found.get("value_units"), options, name)
+    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+        lambda: resolve_spacing(file_dx, file_dy, options, name, ny == 1),
+        lambda: resolve_height_unit(found.get("value_units"), options, name))
     prov["height_unit"] = (f"line {where['value_units'][0]} {where['value_units'][1]!r}"
                            if "value_units" in found else "--height-unit")
     meta = {"format": "gwyddion ascii", "height_unit": unit, "length_unit": "mm",
@@ -175,8 +176,13 @@ def _read_keyvalue(lines, name, options):
     if "pixel size" in keys:
         file_dx, _ = _length(keys["pixel size"], "pixel size", name, where["pixel size"][0])
         prov["pixel_size"] = f"line {where['pixel size'][0]} {where['pixel size'][1]!r}"
-    dx, dy = resolve_spacing(file_dx, None, options, name, ny == 1)
     conv = next((k for k in keys if k.startswith("height conversion factor")), None)
+    if conv is None:  # neither pixel size nor unit: both named in one message
+        (dx, dy), _ = resolve_together(
+            lambda: resolve_spacing(file_dx, None, options, name, ny == 1),
+            lambda: resolve_height_unit(None, options, name))
+    else:
+        dx, dy = resolve_spacing(file_dx, None, options, name, ny == 1)
     if conv is not None:
         if "-> m" not in conv:
             raise MetadataError(f"{name!r} line {where[conv][0]}: cannot tell the unit of "

@@ -25,7 +25,7 @@ import numpy as np
 
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import Reader
-from roughcli.io.metadata import resolve_height_unit, resolve_spacing
+from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "parse_header", "header_length", "split_text", "decimal_mark",
@@ -176,10 +176,18 @@ def read(path, options, rows=None) -> HeightMap:
     if z.shape[1] == 1:
         z = z.T
         file_dx = file_dx if file_dx is not None else file_dy
-    dx, dy = resolve_spacing(file_dx, file_dy, options, name, single)
-    unit, factor = resolve_height_unit(file_unit, options, name)
+    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+        lambda: resolve_spacing(file_dx, file_dy, options, name, single),
+        lambda: resolve_height_unit(file_unit, options, name))
+    def said(key, value):
+        return f"header '# {key} = {' '.join(v for v in value if v)}'"
+
+    prov = {"pixel_size": said("dx", meta["dx"]) if file_dx is not None and "dx" in meta
+            else said("dy", meta["dy"]) if file_dx is not None else "--pixel-size",
+            "height_unit": said("height_unit" if "height_unit" in meta else "units", unit_entry)
+            if file_unit is not None else "--height-unit"}
     metadata = {"format": "csv", "height_unit": unit, "delimiter": delimiter or "whitespace",
-                "decimal": "," if comma else "."}
+                "decimal": "," if comma else ".", "provenance": prov}
     return HeightMap(z * factor, dx=dx, dy=dy, metadata=metadata, source=path)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import BLOCK_VALUES, Reader, tile_shape
 from roughcli.io.magic import HDF5_MAGIC
-from roughcli.io.metadata import resolve_height_unit, resolve_spacing
+from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "iter_row_blocks", "iter_blocks"]
@@ -171,9 +171,10 @@ def _metadata(f, ds, path, options):
     if file_dx is None and file_dy is not None:
         file_dx = file_dy
     single = ny == 1 or nx == 1
-    dx, dy = resolve_spacing(file_dx, file_dy, options, path.name, single)
     height_unit = _attr_str(attrs.get("height_unit", attrs.get("units")))
-    unit, factor = resolve_height_unit(height_unit, options, path.name)
+    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+        lambda: resolve_spacing(file_dx, file_dy, options, path.name, single),
+        lambda: resolve_height_unit(height_unit, options, path.name))
     meta = {"format": "hdf5", "dataset": ds.name, "height_unit": unit,
             "length_unit": length_unit or "mm"}
     return dx, dy, factor, meta

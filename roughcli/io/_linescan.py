@@ -34,17 +34,24 @@ over the same x range, and ``metadata["resampled"]`` says so. A NaN z is an inva
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
-from roughcli.errors import InputFormatError
+from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io._csv import header_length, parse_header, split_text
 from roughcli.io.base import Reader
-from roughcli.io.metadata import resolve_height_unit, resolve_length_unit, resolve_spacing
+from roughcli.io.metadata import (
+    resolve_height_unit,
+    resolve_length_unit,
+    resolve_spacing,
+    resolve_together,
+)
 from roughcli.io.text import open_text
-from roughcli.surface.heightmap import HeightMap
+from roughcli.surface.heightmap import HeightMap, parse_unit
 
-__all__ = ["read", "parse_columns", "uniform_profile", "UNIFORM_TOLERANCE", "LinescanReader"]
+__all__ = ["read", "parse_columns", "column_header", "ColumnHeader", "uniform_profile",
+           "UNIFORM_TOLERANCE", "LinescanReader"]
 
 UNIFORM_TOLERANCE = 0.01  # of a step
 
@@ -71,6 +78,68 @@ def parse_columns(spec: str, name: str):
     return cols
 
 
+_LABEL_UNIT = re.compile(r"^\s*([A-Za-z][A-Za-z0-9 ]*?)[\s_]*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*$")
+
+
+@dataclass(frozen=True)
+class ColumnHeader:
+    """The first line(s) of a two-column x, z text scan that state its units.
+
+    lines : int            header lines before the data
+    x_unit, z_unit : str or None
+    count : int or None    the number a count line states (kept in the metadata: it is not
+                           always the number of points, xy-2.txt states 23 for 24 points)
+    source : str           the header as written, for the provenance
+    """
+
+    lines: int
+    x_unit: str | None
+    z_unit: str | None
+    count: int | None
+    source: str
+
+
+def _known_unit(text):
+    try:
+        return parse_unit(text, "unit")
+    except MetadataError:
+        return None
+
+
+def column_header(lines) -> ColumnHeader | None:
+    """A unit line (``µm µm``, optionally followed by a point count) or a label line
+    (``X_(microns),y1``, ``x [um]; z [nm]``) opening a two-column x, z scan, else None.
+
+    A label line's first label must start with x and at least one label must carry a
+    unit in brackets or parentheses; a label without one leaves that unit unknown.
+    """
+    body = [(i, ln) for i, ln in enumerate(lines) if ln.strip()]
+    if len(body) < 3 or body[0][1].lstrip().startswith("#"):
+        return None
+    i0, first = body[0]
+    cells = [c for c in re.split(r"[,;\t]|\s+", first.strip()) if c]
+    if len(cells) == 2 and all(_known_unit(c) for c in cells):
+        x_unit, z_unit = cells
+        nxt = body[1][1].strip()
+        count = int(nxt) if nxt.isdigit() else None
+        end = body[1][0] if count is not None else i0
+        return ColumnHeader(end + 1, x_unit, z_unit, count, f"line {i0 + 1} {first.strip()!r}")
+    labels = [c for c in re.split(r"[,;\t]", first.strip()) if c.strip()]
+    if len(labels) != 2:
+        return None
+    parsed = [_LABEL_UNIT.match(c) for c in labels]
+    if not all(parsed) or not parsed[0].group(1).lower().startswith("x"):
+        return None
+    units = [m.group(2) for m in parsed]
+    if not any(units):
+        return None
+    for u in units:
+        if u and not _known_unit(u):
+            raise MetadataError(f"line {i0 + 1} {first.strip()!r}: unknown unit {u!r}: use "
+                                f"one of m, mm, um (µm, micron, microns), nm")
+    return ColumnHeader(i0 + 1, units[0], units[1], None, f"line {i0 + 1} {first.strip()!r}")
+
+
 def _header_value(meta, *keys):
     for k in keys:
         if k in meta:
@@ -81,7 +150,11 @@ def _header_value(meta, *keys):
 def read(path, options, rows=None) -> HeightMap:
 
     name = path.name
-    header, data_lines, delimiter = split_text(open_text(path).splitlines(), name)
+    lines = open_text(path).splitlines()
+    units_line = column_header(lines[:50])
+    if units_line is not None:  # blanked, not dropped: line numbers stay the file's
+        lines = [""] * units_line.lines + lines[units_line.lines:]
+    header, data_lines, delimiter = split_text(lines, name)
     cols = None
     for ln in header:
         m = _COLUMNS.match(ln)
@@ -110,6 +183,8 @@ def read(path, options, rows=None) -> HeightMap:
                 f"{name!r}: a line scan has 1 (z) or 2 (x, z) columns, this file has {width}"
             )
         cols = [("x", None), ("z", None)] if width == 2 else [("z", None)]
+        if units_line is not None and width == 2:
+            cols = [("x", units_line.x_unit), ("z", units_line.z_unit)]
     if width != len(cols):
         raise InputFormatError(
             f"{name!r}: the header names {len(cols)} columns, the data have {width}"
@@ -121,23 +196,46 @@ def read(path, options, rows=None) -> HeightMap:
     if z_unit is None:
         entry = _header_value(meta, "height_unit", "units", "z_unit")
         z_unit = entry[0] if entry else None
-    unit, factor = resolve_height_unit(z_unit, options, name)
-    z = data[:, -1] * factor
-    metadata = {"format": "linescan", "height_unit": unit, "columns": ", ".join(c[0] for c in cols)}
-
-    if len(cols) == 1:
-        file_dx = header_length(meta, "dx", name)
-        dx, _ = resolve_spacing(file_dx, None, options, name, True)
-        return HeightMap(z[None, :], dx=dx, dy=np.nan, metadata=metadata, source=path)
-
-    x_unit = cols[0][1]
-    if x_unit is None:
+    x_unit = cols[0][1] if len(cols) == 2 else None
+    if len(cols) == 2 and x_unit is None:
         entry = _header_value(meta, "x_unit", "length_unit")
         x_unit = entry[0] if entry else None
-    lunit, lfactor = resolve_length_unit(x_unit, options, name)
+    file_dx = header_length(meta, "dx", name) if len(cols) == 1 else None
+    (unit, factor), second = resolve_together(  # every missing item in one message
+        lambda: resolve_height_unit(z_unit, options, name),
+        (lambda: resolve_spacing(file_dx, None, options, name, True)) if len(cols) == 1
+        else (lambda: resolve_length_unit(x_unit, options, name)))
+    z = data[:, -1] * factor
+    metadata = {"format": "linescan", "height_unit": unit, "columns": ", ".join(c[0] for c in cols)}
+    if units_line is not None and units_line.count is not None:
+        metadata["stated_count"] = units_line.count
+    metadata["provenance"] = _provenance(cols, units_line, z_unit, x_unit, file_dx)
+
+    if len(cols) == 1:
+        dx, _ = second
+        return HeightMap(z[None, :], dx=dx, dy=np.nan, metadata=metadata, source=path)
+
+    lunit, lfactor = second
     metadata["length_unit"] = lunit
     x = data[:, 0] * lfactor
     return uniform_profile(x, z, options, name, metadata, path)
+
+
+def _provenance(cols, units_line, z_unit, x_unit, file_dx):
+    """Where the height unit and the spacing came from (header line, column or flag)."""
+    def source(unit, bracket):
+        if unit is None:
+            return None
+        if units_line is not None and unit in (units_line.x_unit, units_line.z_unit):
+            return units_line.source
+        return "the '# columns' header" if bracket else "a '# key = unit' header line"
+
+    height = source(z_unit, cols[-1][1] is not None) or "--height-unit"
+    if len(cols) == 1:
+        return {"height_unit": height,
+                "pixel_size": "header '# dx'" if file_dx is not None else "--pixel-size"}
+    length = source(x_unit, cols[0][1] is not None) or "--length-unit"
+    return {"height_unit": height, "pixel_size": f"the x column (unit from {length})"}
 
 
 def uniform_profile(x, z, options, name, metadata, path, tolerance_mm=None):

@@ -17,7 +17,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import BLOCK_VALUES, Reader, tile_shape
 from roughcli.io.magic import HDF5_MAGIC, NETCDF3_MAGIC, read_magic
-from roughcli.io.metadata import resolve_height_unit, resolve_spacing
+from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "iter_row_blocks", "iter_blocks", "probe"]
@@ -139,10 +139,11 @@ def _metadata(ds, var, ydim, xdim, path, options):
     if file_dx is None and file_dy is not None:
         file_dx = file_dy
     single = ydim is None or var.sizes[ydim] == 1
-    dx, dy = resolve_spacing(file_dx, file_dy, options, path.name, single)
     height_unit = _first_attr(var.attrs, "units", "unit", "height_unit")
-    unit, factor = resolve_height_unit(None if height_unit is None else str(height_unit),
-                                       options, path.name)
+    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+        lambda: resolve_spacing(file_dx, file_dy, options, path.name, single),
+        lambda: resolve_height_unit(None if height_unit is None else str(height_unit),
+                                    options, path.name))
     meta = {"format": "netcdf", "dataset": str(var.name), "height_unit": unit,
             "length_unit": str(length_unit or "mm")}
     if var.attrs.get("long_name"):

@@ -47,7 +47,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError, MissingDependencyError
 from roughcli.io._linescan import uniform_profile
 from roughcli.io.base import Reader
-from roughcli.io.metadata import resolve_spacing
+from roughcli.io.metadata import MissingMetadataError, resolve_spacing, resolve_together
 from roughcli.surface.heightmap import HeightMap, parse_unit, unit_to_mm
 
 __all__ = ["read", "INSTALL_HINT", "library_extensions", "binary_extensions", "channel_names", "jsonable",
@@ -191,18 +191,49 @@ def _channel(reader, wanted, name):
                            f"--channel NAME or INDEX")
 
 
+def _missing(ch, options, name):
+    """Every item of metadata the channel lacks and no flag gives, in one error."""
+    def unit():
+        if ch.unit is None and options.height_unit is None:
+            raise MissingMetadataError("the length unit", "--height-unit",
+                                       "m, mm, um, nm; used for all lengths", name)
+
+    def sizes():
+        if (ch.physical_sizes is None and getattr(ch, "is_uniform", True) is not False
+                and options.pixel_size is None):
+            raise MissingMetadataError("pixel size", "--pixel-size", "mm", name)
+
+    resolve_together(unit, sizes)
+
+
+def _nms_spacing(reader, ch):
+    """(dx, dy) [mm] of a NanoFocus .nms file, from its header.
+
+    The header's spacing (offset 1384, two doubles) is in nm: SurfaceTopography's
+    NMSReader (1.x) reads it as mm, which makes the pixel 10^6 too large (the example
+    file's 312.5 becomes 312.5 mm where the instrument, a µsurf with 512 x 512 points on
+    its 160 µm field, measured 312.5 nm). The heights (zmin, zmax in µm) are right.
+    """
+    raw = (ch.info or {}).get("raw_metadata") or {}
+    dx, dy = raw.get("dx_mm"), raw.get("dy_mm")
+    if dx is None or dy is None:
+        return None
+    return float(dx) * NM_TO_MM, float(dy) * NM_TO_MM
+
+
+NM_TO_MM = 1e-6
+#: Library readers whose spacing is corrected here: format -> (reader, channel) -> (dx, dy) [mm]
+SPACING_FIXES = {"nms": _nms_spacing}
+
+
 def read(path, options, rows=None) -> HeightMap:
     name = path.name
     reader = _open(path)
     ch = _channel(reader, options.channel, name)
+    _missing(ch, options, name)
     file_unit = ch.unit
     unit_src = f"SurfaceTopography {type(reader).__name__} channel {ch.name!r} unit"
     if file_unit is None:
-        if options.height_unit is None:
-            raise MetadataError(
-                f"the length unit could not be read from {name!r}; you must provide it "
-                f"with --height-unit (m, mm, um, nm; used for all lengths)"
-            )
         file_unit = options.height_unit
         unit_src = "--height-unit (used for lateral sizes as well)"
     elif options.height_unit is not None and unit_to_mm(options.height_unit, "--height-unit") != unit_to_mm(str(file_unit)):
@@ -214,9 +245,6 @@ def read(path, options, rows=None) -> HeightMap:
     kwargs = {}
     sizes_src = f"SurfaceTopography {type(reader).__name__} physical_sizes"
     if ch.physical_sizes is None and getattr(ch, "is_uniform", True) is not False:
-        if options.pixel_size is None:
-            raise MetadataError(f"pixel size could not be read from {name!r}; you must "
-                                f"provide it with --pixel-size (mm)")
         kwargs["physical_sizes"] = tuple(n * options.pixel_size / factor for n in ch.nb_grid_pts)
         sizes_src = "--pixel-size"
     if ch.unit is None:
@@ -232,7 +260,8 @@ def read(path, options, rows=None) -> HeightMap:
             "channels": [c.name for c in reader.channels],
             "provenance": {"grid": f"SurfaceTopography {type(reader).__name__} nb_grid_pts "
                                    f"{tuple(int(n) for n in topo.nb_grid_pts)}",
-                           "pixel_size": f"{sizes_src} / nb_grid_pts",
+                           "pixel_size": ("--pixel-size" if sizes_src == "--pixel-size"
+                                          else f"{sizes_src} / nb_grid_pts"),
                            "height_unit": unit_src}}
     info = jsonable(getattr(topo, "info", None) or {})
     if info.get("instrument"):
@@ -254,6 +283,13 @@ def read(path, options, rows=None) -> HeightMap:
     file_dy = float(sizes[1] / grid[1]) * factor if sizes.size > 1 else None
     if sizes_src == "--pixel-size":
         file_dx = file_dy = None
+    fix = SPACING_FIXES.get(reader.format())
+    fixed = fix(reader, ch) if fix and sizes_src != "--pixel-size" else None
+    if fixed is not None:
+        file_dx, file_dy = fixed
+        meta["provenance"]["pixel_size"] = (
+            f"the {reader.format()} header's spacing in nm (SurfaceTopography "
+            f"{type(reader).__name__} reads it as mm, 10^6 too large)")
     if z.ndim == 1:
         z = z[None, :]
         single = True

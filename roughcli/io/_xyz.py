@@ -23,7 +23,12 @@ import numpy as np
 
 from roughcli.errors import InputFormatError
 from roughcli.io.base import Reader
-from roughcli.io.metadata import resolve_height_unit, resolve_length_unit, resolve_spacing
+from roughcli.io.metadata import (
+    resolve_height_unit,
+    resolve_length_unit,
+    resolve_spacing,
+    resolve_together,
+)
 from roughcli.io.text import open_text
 from roughcli.surface.heightmap import HeightMap
 
@@ -122,10 +127,11 @@ def read(path, options, rows=None) -> HeightMap:
                                f"not a gridded x, y, z list")
     meta_lines = {ln.lstrip("#").split("=")[0].strip().lower(): ln.split("=", 1)[1].strip()
                   for ln in header if "=" in ln}
-    lunit, lfactor = resolve_length_unit(meta_lines.get("x_unit") or meta_lines.get("length_unit"),
-                                         options, name, hint=" or a header line '# x_unit = um'")
-    hunit, hfactor = resolve_height_unit(meta_lines.get("height_unit") or meta_lines.get("z_unit"),
-                                         options, name)
+    (lunit, lfactor), (hunit, hfactor) = resolve_together(  # every missing item at once
+        lambda: resolve_length_unit(meta_lines.get("x_unit") or meta_lines.get("length_unit"),
+                                    options, name, hint=" or a header line '# x_unit = um'"),
+        lambda: resolve_height_unit(meta_lines.get("height_unit") or meta_lines.get("z_unit"),
+                                    options, name))
     z = np.full((ny, nx), np.nan)
     z[iy, ix] = a[:, 2] * hfactor
     dx, dy = resolve_spacing(hx * lfactor, hy * lfactor, options, name, False)

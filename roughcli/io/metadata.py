@@ -16,7 +16,8 @@ from roughcli.errors import MetadataError
 from roughcli.surface.heightmap import parse_unit, unit_to_mm
 
 __all__ = ["ReadOptions", "resolve_spacing", "resolve_height_unit", "resolve_length_unit",
-           "ImplausibleMetadataWarning", "check_plausible", "PLAUSIBLE_PIXEL_MM",
+           "ImplausibleMetadataWarning", "check_plausible", "implausible_findings",
+           "MissingMetadataError", "resolve_together", "PLAUSIBLE_PIXEL_MM",
            "PLAUSIBLE_HEIGHT_RANGE_MM"]
 
 #: Pixel sizes a profilometer, interferometer or AFM produces [mm]: 1 nm to 1 mm.
@@ -56,59 +57,124 @@ class ReadOptions:
     decimal: str | None = None
 
 
-def check_plausible(hm, path) -> None:
-    """Warn (:class:`ImplausibleMetadataWarning`) when ``hm``'s pixel size or height range
-    lies outside what a profilometer measures, naming the value and where it came from.
+def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[tuple[str, bool]]:
+    """What is implausible in ``hm``'s metadata: [(message, confirmed by a flag)].
 
     Pixel size: outside ``PLAUSIBLE_PIXEL_MM`` (1 nm to 1 mm); height range (max - min of
-    the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm).
+    the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm). Each message names the
+    value, where it came from (the file's metadata, or the flag that gave or confirmed
+    it) and the flag that confirms or replaces it. A value given by the user's own flag
+    (``--pixel-size``, ``--height-unit``) is "confirmed": it warns, never refuses.
     """
+    options = options or ReadOptions()
     meta = hm.metadata
     prov = meta.get("provenance") or {}
     fmt = meta.get("format", "?")
     name = getattr(path, "name", str(path))
+    found: list[tuple[str, bool]] = []
     lo, hi = PLAUSIBLE_PIXEL_MM
     for label, value in (("dx", hm.dx), ("dy", hm.dy)):
         if math.isfinite(value) and not (lo <= value <= hi):
-            where = prov.get("pixel_size_y" if label == "dy" and "pixel_size_y" in prov
-                             else "pixel_size", f"the {fmt} metadata")
-            warnings.warn(
-                f"{name!r}: pixel size {label} = {value:.6g} mm (from {where}) is implausible "
-                f"for a profilometer (expected {lo:g} to {hi:g} mm): check the file's units "
-                f"or give --pixel-size",
-                ImplausibleMetadataWarning, stacklevel=3)
+            flagged = options.pixel_size is not None and math.isclose(
+                value, options.pixel_size, rel_tol=1e-6)
+            if flagged:
+                where = "--pixel-size"
+                advice = "check the value you gave"
+            else:
+                where = prov.get("pixel_size_y" if label == "dy" and "pixel_size_y" in prov
+                                 else "pixel_size", f"the {fmt} metadata")
+                advice = (f"check the file's units, or pass --pixel-size with the right "
+                          f"value in mm (--pixel-size {value:.6g} confirms this one)")
+            found.append((f"{name!r}: pixel size {label} = {value:.6g} mm (from {where}) is "
+                          f"implausible for a profilometer (expected {lo:g} to {hi:g} mm): "
+                          f"{advice}", flagged))
             break
     z = np.asarray(hm.heights, dtype=float)
     finite = z[np.isfinite(z)]
     if finite.size:
         span = float(finite.max() - finite.min())
         if span > PLAUSIBLE_HEIGHT_RANGE_MM:
-            where = prov.get("height_unit", f"the {fmt} metadata")
-            warnings.warn(
-                f"{name!r}: height range {span:.6g} mm (unit {meta.get('height_unit', '?')} "
-                f"from {where}) is implausible for a profilometer (over "
-                f"{PLAUSIBLE_HEIGHT_RANGE_MM:g} mm): check the height unit",
-                ImplausibleMetadataWarning, stacklevel=3)
+            unit = meta.get("height_unit", "?")
+            flagged = options.height_unit is not None
+            where = "--height-unit" if flagged else prov.get("height_unit", f"the {fmt} metadata")
+            advice = ("check the unit you gave" if flagged else
+                      f"check the height unit; --height-unit {unit} confirms it")
+            found.append((f"{name!r}: height range {span:.6g} mm (unit {unit} from {where}) "
+                          f"is implausible for a profilometer (over "
+                          f"{PLAUSIBLE_HEIGHT_RANGE_MM:g} mm): {advice}", flagged))
+    return found
+
+
+def check_plausible(hm, path, options: ReadOptions | None = None, refuse: bool = False) -> None:
+    """Warn (:class:`ImplausibleMetadataWarning`) of what :func:`implausible_findings`
+    finds; with ``refuse`` (a solve), raise :class:`MetadataError` instead for what no
+    flag of the user's confirmed (every such finding in one message)."""
+    found = implausible_findings(hm, path, options)
+    stop = [m for m, confirmed in found if not confirmed]
+    if refuse and stop:
+        raise MetadataError("; ".join(stop))
+    for message, _ in found:
+        warnings.warn(message, ImplausibleMetadataWarning, stacklevel=3)
+
+
+class MissingMetadataError(MetadataError):
+    """One item of metadata (pixel size, a unit) is neither in the file nor given."""
+
+    def __init__(self, what: str, flag: str, choices: str, name: str, hint: str = ""):
+        self.what, self.flag, self.choices, self.name, self.hint = what, flag, choices, name, hint
+        super().__init__(f"{what} could not be read from {name!r}; you must provide it with "
+                         f"{flag} ({choices}){hint}")
+
+
+def resolve_together(*steps):
+    """Run each resolving step (a callable); every missing item named in one error.
+
+    Returns the steps' results in order. A step that raises
+    :class:`MissingMetadataError` does not stop the others: after all have run, the
+    missing items are raised together (``pixel size and height unit could not be read
+    from 'x.csv'; you must provide them with --pixel-size (mm) and --height-unit (m, mm,
+    um, nm)``). Any other error stands as raised.
+    """
+    results, missing = [], []
+    for step in steps:
+        try:
+            results.append(step())
+        except MissingMetadataError as exc:
+            missing.append(exc)
+            results.append(None)
+    if len(missing) == 1:
+        raise missing[0]
+    if missing:
+        whats = " and ".join(m.what for m in missing)
+        flags = " and ".join(f"{m.flag} ({m.choices})" for m in missing)
+        raise MetadataError(f"{whats} could not be read from {missing[0].name!r}; you must "
+                            f"provide them with {flags}")
+    return results
 
 
 def resolve_spacing(
     file_dx: float | None, file_dy: float | None, options: ReadOptions, name: str,
     single_profile: bool,
 ) -> tuple[float, float]:
-    """dx, dy [mm] from the file, else from --pixel-size; a conflict is an error."""
+    """dx, dy [mm] from the file, else from --pixel-size; a conflict is an error.
+
+    Where the file's dx is implausible (outside ``PLAUSIBLE_PIXEL_MM``), --pixel-size
+    replaces it (a solve refuses the file's value, naming that flag).
+    """
     given = options.pixel_size
     if given is not None and not (math.isfinite(given) and given > 0):
         raise MetadataError(f"--pixel-size must be a positive length in mm, got {given!r}")
     if file_dx is None:
         if given is None:
-            raise MetadataError(
-                f"pixel size could not be read from {name!r}; you must provide it "
-                f"with --pixel-size (mm)"
-            )
+            raise MissingMetadataError("pixel size", "--pixel-size", "mm", name)
         dx = given
     else:
         dx = file_dx
-        if given is not None and not math.isclose(given, file_dx, rel_tol=1e-6):
+        lo, hi = PLAUSIBLE_PIXEL_MM
+        if given is not None and not lo <= file_dx <= hi:
+            dx = given  # the user replaces a value implausible_findings would refuse
+            file_dy = file_dy if file_dy is None or lo <= file_dy <= hi else given
+        elif given is not None and not math.isclose(given, file_dx, rel_tol=1e-6):
             raise MetadataError(
                 f"--pixel-size {given:g} mm conflicts with the file's dx = {file_dx:g} mm: "
                 f"drop --pixel-size or fix the file"
@@ -125,10 +191,7 @@ def _resolve_unit(file_unit, given_text, flag, what, name, hint=""):
     given = parse_unit(given_text, flag) if given_text else None
     if file_unit is None:
         if given is None:
-            raise MetadataError(
-                f"{what} could not be read from {name!r}; you must provide it with {flag} "
-                f"(m, mm, um, nm){hint}"
-            )
+            raise MissingMetadataError(what, flag, "m, mm, um, nm", name, hint)
         unit = given
     else:
         unit = parse_unit(file_unit, f"{what} in {name!r}")

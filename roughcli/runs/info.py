@@ -114,7 +114,7 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
     """
     path = check_path(Path(path))
     options = options or ReadOptions()
-    reader = reader_for(path)
+    reader = reader_for(path, options)  # the options decide a header-less x, z text file
     if reader.partial:
         hm = read_heightmap(path, options, rows=[])
 

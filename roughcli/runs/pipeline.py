@@ -175,8 +175,9 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     else:
         path = Path(path)
         options = _read_options(cfg)
-        hm = (read_heightmap(path, options, rows=[]) if _partial(path)
-              else read_heightmap(path, options))
+        # a solve refuses implausible metadata the user did not confirm (exit 2)
+        hm = read_heightmap(path, options, rows=[] if _partial(path, options) else None,
+                            refuse_implausible=True)
     if hm.nx < 2:
         raise InputFormatError(f"{path.name!r}: a section needs at least 2 points, got {hm.nx}")
     rows = choose_rows(_section_choice(cfg), hm.ny, hm.dy)
@@ -247,9 +248,9 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
                        cond.spikes, cond.x_range, cond.full_kernel_range, float(sq))
 
 
-def _partial(path) -> bool:
+def _partial(path, options) -> bool:
     try:
-        return reader_for(Path(path)).partial
+        return reader_for(Path(path), options).partial
     except (RoughContactError, OSError):  # read_heightmap raises the proper message
         return False
 
