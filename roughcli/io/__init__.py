@@ -12,6 +12,7 @@ Formats (``docs/formats.md`` says how each one's metadata is taken)
 ``.nc .nc4 .cdf .netcdf``     NetCDF-4 (an HDF5 file underneath: told from ``.h5`` by its
                               extension) or NetCDF-3 (``_netcdf``), read partially
 ``.x3p``                      ISO 5436-2 (``_x3p``)
+``.gwy``                      Gwyddion's container (``_gwy``, gwyfile: the ``formats`` extra)
 ``.csv .txt .dat .asc .tsv``  sniffed from the first lines (:func:`_text_kind`): line scan
                               (``_linescan``, ``# columns =`` header), Dektak CSV
                               (``_stylus``), Gwyddion / ``h= w=`` matrix (``_asciiexport``),
@@ -40,6 +41,7 @@ from roughcli.errors import InputFileError, InputFormatError
 from roughcli.io._asciiexport import AsciiExportReader
 from roughcli.io._asciiexport import sniff as sniff_ascii_export
 from roughcli.io._csv import CsvReader, NotNumericError
+from roughcli.io._gwy import GwyReader
 from roughcli.io._hdf5 import Hdf5Reader
 from roughcli.io._linescan import UNIFORM_TOLERANCE, LinescanReader, column_header
 from roughcli.io._netcdf import NetcdfReader
@@ -113,7 +115,7 @@ def check_path(path: Path) -> Path:
 
 _NATIVE: tuple[Reader, ...] = (
     Hdf5Reader(), NetcdfReader(), X3pReader(), CsvReader(), LinescanReader(), XyzReader(),
-    AsciiExportReader(), DektakReader(), HfmReader(),
+    AsciiExportReader(), DektakReader(), HfmReader(), GwyReader(),
 )
 _ST = SurfaceTopographyReader()
 _READERS: tuple[Reader, ...] = (*_NATIVE, _ST)
