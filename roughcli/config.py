@@ -227,14 +227,11 @@ def build_config(config_file=None, **flags) -> RunConfig:
 
 
 def plausibility_warnings(cfg: RunConfig) -> list[str]:
-    """Values that are valid but probably a unit slip (the CLI prints them as warnings)."""
-    out = []
-    for body in ("body1", "body2"):
-        e = cfg[f"{body}.modulus"]
-        if e < 1e6:
-            out.append(f"{body}.modulus = {e:g} Pa is implausibly small for a solid: moduli are "
-                       f"in Pa (210e9 for steel), not GPa or MPa")
-    return out
+    """Values that are valid but probably a unit slip (the CLI prints them as warnings):
+    :func:`roughcli.plausibility.material_warnings` of the moduli and the hardness."""
+    from .plausibility import material_warnings
+
+    return material_warnings(cfg["body1.modulus"], cfg["body2.modulus"], cfg["body1.hardness"])
 
 
 def validate(cfg: RunConfig) -> None:
