@@ -738,3 +738,89 @@ def test_semicolon_cells_with_decimal_commas_are_detected(tmp_path):
     assert info["shape"] == [3, 16]
     assert info["surfaces"]["raw"]["sq_mm"] == pytest.approx(
         np.std(np.round(z, 6)) * 1e-3, rel=1e-9)
+
+
+# --- issue 20: bounded text parse, absurd pixel sizes, the form sample of a huge map -------
+
+_READ_PEAK = textwrap.dedent("""
+    import resource, sys
+    from roughcli.io import read_heightmap
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    hm = read_heightmap(sys.argv[1])
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(hm.heights.shape[0], hm.heights.shape[1], (peak - base) / 1024)
+""")
+
+
+def test_gzip_text_is_parsed_in_bounded_blocks(tmp_path):
+    """4 M heights as 16 MB of text in a ~30 kB .csv.gz: the parse adds about the float64
+    map (32 MiB) to the peak, not Python lists of floats (~16 x the text).
+
+    Before (whole text, a list of float lists) / after, ``python
+    benchmarks/bench_gzip_text.py --lines 4000`` (and ``--repo`` the old checkout): +253 /
+    +52 MiB; ``--lines 50000`` (the issue's 200 MB text): read peak 3147 / 488 MiB (the map
+    itself is 381 MiB), and ``solve --sections 0`` of it 3192 / 595 MiB."""
+    line = ("0.1 " * 1000 + "\n").encode()
+    path = tmp_path / "big.csv.gz"
+    with gzip.open(path, "wb", compresslevel=6) as fh:
+        fh.write(b"# dx = 1 um\n# height_unit = um\n")
+        for _ in range(4000):
+            fh.write(line)
+    p = subprocess.run([sys.executable, "-c", _READ_PEAK, str(path)], cwd=REPO,
+                       capture_output=True, text=True, timeout=RUN_TIMEOUT,
+                       env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert p.returncode == 0, p.stderr
+    ny, nx, added_mb = p.stdout.split()
+    assert (int(ny), int(nx)) == (4000, 1000)
+    assert float(added_mb) < 80, added_mb  # the map is 30.5 MiB
+
+
+def test_absurd_pixel_size_is_one_line(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("0 1 0 1 0 1 0 1\n1 0 1 0 1 0 1 0\n")
+    run = roughcontact("solve", p, "--height-unit", "um", "--pixel-size", "1e306", "--load",
+                       "1", "-q", "-o", "o.nc", cwd=tmp_path)
+    assert_one_line_error(run)
+    assert run.lines() == [
+        "roughcontact: error: pixel size dx = 1e+306 mm makes the map 8e+306 mm long (8 "
+        "points): no surface measurement spans more than 1e+06 mm; check --pixel-size or the "
+        "file's length unit"]
+    assert listing(tmp_path) == ["m.csv"]
+
+
+def test_huge_declared_map_fits_its_form_on_a_row_sample(tmp_path, monkeypatch):
+    """A map over FORM_FULL_POINTS is fitted on evenly spread whole rows plus the sections
+    (the 2048 x 1e6 map of the issue streamed 2e9 points for 515 s); the output says so.
+
+    Small declared-size trick: the thresholds are lowered so a 256 x 4096 map counts as
+    huge (2^21 points > 2^16), sampled to 2^15 points = 4 rows, plus section row 3."""
+    import h5py
+    import xarray as xr
+    from typer.testing import CliRunner
+
+    import roughcli.surface.form as form
+    from roughcli.cli import app
+
+    monkeypatch.setattr(form, "FORM_FULL_POINTS", 2**16)
+    monkeypatch.setattr(form, "FORM_SAMPLE_POINTS", 2**15)
+    path = _declared_h5(tmp_path / "huge.h5", 256, 8192)
+    with h5py.File(path, "a") as f:  # a tilt the sampled rows must see, plus the rough chunk
+        ii = np.arange(256)[:, None]
+        f["heights"][:] = f["heights"][:] + (0.02 * ii + 0.001 * np.arange(8192)[None, :])
+    out = tmp_path / "o.nc"
+    r = CliRunner().invoke(app, ["solve", str(path), "--sections", "0.003", *GIANT,
+                                 "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    note = ("5 of 256 rows (evenly spaced, with the sections): the map's 2.1e+06 points "
+            "exceed 6.55e+04")
+    assert f"roughcontact: warning: 'huge.h5': the form was fitted on {note}" in r.output
+    ds = xr.load_dataset(out, engine="h5netcdf")
+    assert ds.attrs["form_rule"] == f"--form, fitted to {note}"
+    rows = np.array([0, 3, 85, 170, 255])  # 0..255 in 3 equal steps, and the section
+    with h5py.File(path) as f:  # the plane of those rows, least squares by numpy
+        z = f["heights"][rows, :].astype(float) * 1e-3  # um -> mm
+    jj, ii = np.meshgrid(np.arange(8192), rows)
+    a = np.column_stack([np.ones(z.size), jj.ravel() * 0.001, ii.ravel() * 0.001])
+    c, sx, sy = np.linalg.lstsq(a, z.ravel(), rcond=None)[0]
+    assert float(ds.attrs["levelling_slope_x"]) == pytest.approx(sx, rel=1e-9)
+    assert float(ds.attrs["levelling_slope_y"]) == pytest.approx(sy, rel=1e-9)

@@ -26,6 +26,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import Reader
 from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
+from roughcli.io.text import text_lines
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "parse_header", "header_length", "split_text", "decimal_mark",
@@ -124,45 +125,88 @@ def decimal_mark(data_lines, delimiter, decimal, name):
     return delimiter, False
 
 
-def read(path, options, rows=None) -> HeightMap:
+#: Cells parsed per block: the Python lists of one block (~60 bytes a cell) stay ~16 MB.
+BLOCK_CELLS = 2**18
 
-    name = path.name
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
+
+def _scan(path, name):
+    """Pass 1 over the lines: (comment lines, first data lines, number of data lines)."""
+    header, sample, count = [], [], 0
+    for i, ln in enumerate(text_lines(path)):
+        if ln.lstrip().startswith("#"):
+            header.append(ln)
+        elif ln.strip():
+            count += 1
+            if len(sample) < _SAMPLE_LINES:
+                sample.append((i + 1, ln))
+    if not count:
+        raise InputFormatError(f"{name!r} has no data lines")
+    return header, sample, count
+
+
+def _cells(line, lineno, delimiter, comma, width, name):
+    cells = _split(line, delimiter)
+    if comma:
+        cells = [c.replace(",", ".") for c in cells]
+    if delimiter is not None and cells and cells[-1] == "":
+        cells = cells[:-1]  # trailing delimiter
+    if width is not None and len(cells) != width:
         raise InputFormatError(
-            f"{name!r} is not a text file of heights (not UTF-8): check the file or its extension"
-        ) from None
-    header, data_lines, delimiter = split_text(text.splitlines(), name)
-    delimiter, comma = decimal_mark(data_lines, delimiter, getattr(options, "decimal", None),
-                                    name)
-    table = []
-    width = None
-    for lineno, line in data_lines:
-        cells = _split(line, delimiter)
-        if comma:
-            cells = [c.replace(",", ".") for c in cells]
-        if delimiter is not None and cells and cells[-1] == "":
-            cells = cells[:-1]  # trailing delimiter
-        if width is None:
-            width = len(cells)
-        elif len(cells) != width:
-            raise InputFormatError(
-                f"{name!r} line {lineno}: {len(cells)} values where the first row has {width} "
-                f"(ragged rows)"
-            )
+            f"{name!r} line {lineno}: {len(cells)} values where the first row has {width} "
+            f"(ragged rows)"
+        )
+    return cells
+
+
+def _parse_block(block, name):
+    """float rows of ``block`` [(line number, cells)]: numpy's conversion, and the
+    cell-by-cell one (empty cells are NaN, the first non-number named) where it fails."""
+    try:
+        return np.array([c for _, c in block], dtype=float)
+    except ValueError:
+        pass
+    out = []
+    for lineno, cells in block:
         try:
-            table.append([float(c) if c.lower() not in ("nan", "") else np.nan for c in cells])
+            out.append([float(c) if c.lower() not in ("nan", "") else np.nan for c in cells])
         except ValueError:
             bad = next(c for c in cells if not _is_number(c))
-            raise NotNumericError(
-                f"{name!r} line {lineno}: {bad!r} is not a number"
-            ) from None
-    z = np.asarray(table, dtype=float)
+            raise NotNumericError(f"{name!r} line {lineno}: {bad!r} is not a number") from None
+    return np.array(out, dtype=float)
+
+
+def _parse(path, name, count, delimiter, comma, first):
+    """Pass 2: the data lines, parsed block by block into one (count, width) array."""
+    width = len(_cells(first[1], first[0], delimiter, comma, None, name))
+    z = np.empty((count, width))
+    block, row = [], 0
+    per_block = max(1, BLOCK_CELLS // max(width, 1))
+    for i, ln in enumerate(text_lines(path)):
+        if not ln.strip() or ln.lstrip().startswith("#"):
+            continue
+        block.append((i + 1, _cells(ln, i + 1, delimiter, comma, width, name)))
+        if len(block) == per_block:
+            z[row:row + len(block)] = _parse_block(block, name)
+            row += len(block)
+            block = []
+    if block:
+        z[row:row + len(block)] = _parse_block(block, name)
+    return z
+
+
+def read(path, options, rows=None) -> HeightMap:
+    """The matrix, streamed twice (count, then parse in blocks of ``BLOCK_CELLS``)."""
+    name = path.name
+    header, sample, count = _scan(path, name)
+    first = sample[0][1]
+    delimiter = next((d for d in (",", ";", "\t") if d in first), None)
+    delimiter, comma = decimal_mark(sample, delimiter, getattr(options, "decimal", None),
+                                    name)
+    z = _parse(path, name, count, delimiter, comma, sample[0])
     if np.isinf(z).any():
         i, j = (int(v[0]) for v in np.nonzero(np.isinf(z)))
         raise InputFormatError(
-            f"{name!r} line {data_lines[i][0]}: {z[i, j]:g} is not a finite height "
+            f"{name!r} line {_line_of_row(path, i)}: {z[i, j]:g} is not a finite height "
             f"(Inf heights): write nan for a missing point"
         )
     meta = parse_header(header)
@@ -188,7 +232,19 @@ def read(path, options, rows=None) -> HeightMap:
             if file_unit is not None else "--height-unit"}
     metadata = {"format": "csv", "height_unit": unit, "delimiter": delimiter or "whitespace",
                 "decimal": "," if comma else ".", "provenance": prov}
-    return HeightMap(z * factor, dx=dx, dy=dy, metadata=metadata, source=path)
+    z *= factor  # in place: the map may be most of the memory the run takes
+    return HeightMap(z, dx=dx, dy=dy, metadata=metadata, source=path)
+
+
+def _line_of_row(path, row):
+    """The file line number of data row ``row`` (for a message; a third pass)."""
+    seen = -1
+    for i, ln in enumerate(text_lines(path)):
+        if ln.strip() and not ln.lstrip().startswith("#"):
+            seen += 1
+            if seen == row:
+                return i + 1
+    return -1
 
 
 def _is_number(cell):

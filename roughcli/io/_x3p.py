@@ -43,6 +43,7 @@ import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 import zlib
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,7 +53,7 @@ from roughcli.io.magic import ZIP_MAGIC
 from roughcli.io.metadata import resolve_height_unit, resolve_spacing
 from roughcli.surface.heightmap import HeightMap
 
-__all__ = ["read", "X3PChecksumWarning", "DATA_TYPES", "ROOT_NAMES"]
+__all__ = ["read", "X3PChecksumWarning", "DATA_TYPES", "ROOT_NAMES", "X3pLayout", "X3pPoints"]
 
 
 class X3PChecksumWarning(UserWarning):
@@ -221,143 +222,184 @@ def _axis(record1, axis, name, required):
     return inc, off
 
 
-def read(path, options, rows=None) -> HeightMap:
+@dataclass(frozen=True)
+class X3pLayout:
+    """What main.xml says about the points (Record1 and Record3/MatrixDimension).
 
-    name = path.name
+    feature : "SUR" or "PRF"
+    cx_inc, cy_inc : float or None [m]     spacing (cy_inc None for a profile without CY)
+    cx_off, cy_off : float [m]             position of the first point
+    dtype_code : "I", "L", "F" or "D"      CZ DataType
+    z_inc, z_off : float [m]               CZ scaling of integer data, and offset
+    sx, sy : int                           SizeX, SizeY
+    """
+
+    feature: str
+    cx_inc: float
+    cx_off: float
+    cy_inc: float | None
+    cy_off: float
+    dtype_code: str
+    z_inc: float
+    z_off: float
+    sx: int
+    sy: int
+
+    @property
+    def n(self) -> int:
+        return self.sx * self.sy
+
+    @property
+    def dtype(self) -> np.dtype:
+        return DATA_TYPES[self.dtype_code]
+
+
+@dataclass(frozen=True)
+class X3pPoints:
+    """The raw values in data order (x fastest), their validity and the MD5 results.
+
+    raw : ndarray, shape (n,)         as stored (integers not yet scaled)
+    valid : ndarray of bool or None   the ValidPointsLink bits or empty Datum; None: all
+    checksums : dict                  "data", "valid": True (ok), False (mismatch), None
+    """
+
+    raw: np.ndarray
+    valid: np.ndarray | None
+    checksums: dict
+
+
+def _open_main(zf, name):
+    """(main.xml's member name, its root element); main.checksum checked if present."""
+    main_name = _find_main(zf, name)
+    main_bytes = _read_member(zf, main_name, name)
     try:
-        zf = zipfile.ZipFile(path)
-    except zipfile.BadZipFile as exc:
-        raise InputFormatError(f"{name!r} is not a valid ZIP archive (X3P): {exc}") from None
-    with zf:
-        main_name = _find_main(zf, name)
-        main_bytes = _read_member(zf, main_name, name)
+        root = ET.fromstring(main_bytes)
+    except ET.ParseError as exc:
+        raise InputFormatError(f"{name!r}: main.xml is not valid XML: {exc}") from None
+    if _local(root.tag) not in ROOT_NAMES:
+        raise InputFormatError(
+            f"{name!r}: main.xml root is {_local(root.tag)!r}, not one of "
+            f"{', '.join(ROOT_NAMES)}: not an X3P file"
+        )
+    checksum_name = posixpath.join(posixpath.dirname(main_name), "main.checksum")
+    if checksum_name in zf.namelist():
+        stated = _read_member(zf, checksum_name, name).decode("ascii", errors="replace").split()
+        _check_md5(main_bytes, stated[0] if stated else None, "main.xml", name)
+    return main_name, root
+
+
+def _layout(root, name) -> X3pLayout:
+    """Record1 (feature, axes) and Record3's matrix size, checked."""
+    record1 = _child(root, "Record1")
+    record3 = _child(root, "Record3")
+    if record1 is None or record3 is None:
+        raise InputFormatError(f"{name!r}: main.xml lacks Record1 or Record3")
+    feature = (_text(record1, "FeatureType") or "").upper()
+    if feature not in ("SUR", "PRF"):
+        raise InputFormatError(
+            f"{name!r}: FeatureType {feature or '(none)'!r} is not supported: "
+            f"SUR (areal) and PRF (profile) are"
+        )
+    cx_inc, cx_off = _axis(record1, "CX", name, required=True)
+    cy_inc, cy_off = _axis(record1, "CY", name, required=feature == "SUR")
+    cz = _path(record1, "Axes", "CZ")
+    if cz is None:
+        raise InputFormatError(f"{name!r}: main.xml has no Record1/Axes/CZ")
+    dtype_code = (_text(cz, "DataType") or "D").upper()
+    if dtype_code not in DATA_TYPES:
+        raise InputFormatError(f"{name!r}: CZ DataType {dtype_code!r} is not one of I, L, F, D")
+    sx, sy = _matrix_size(record3, feature, name)
+    return X3pLayout(feature, cx_inc, cx_off, cy_inc, cy_off, dtype_code,
+                     _float(cz, ("Increment",), name, 1.0), _float(cz, ("Offset",), name, 0.0),
+                     sx, sy)
+
+
+def _matrix_size(record3, feature, name) -> tuple[int, int]:
+    dims = _child(record3, "MatrixDimension")
+    try:
+        sx = int(_text(dims, "SizeX"))
+        sy = int(_text(dims, "SizeY") or 1)
+        sz = int(_text(dims, "SizeZ") or 1)
+    except (TypeError, ValueError):
+        raise InputFormatError(f"{name!r}: Record3/MatrixDimension SizeX/SizeY are missing") from None
+    if sz != 1:
+        raise InputFormatError(f"{name!r}: SizeZ = {sz}; only one layer (SizeZ = 1) is supported")
+    if feature == "PRF" and sy != 1:
+        raise InputFormatError(f"{name!r}: a PRF (profile) has SizeY = {sy}, expected 1")
+    if sx < 1 or sy < 1:
+        raise InputFormatError(f"{name!r}: Record3/MatrixDimension SizeX = {sx}, SizeY = {sy}: "
+                               f"both must be positive")
+    return sx, sy
+
+
+def _linked_points(zf, link, record3, lay: X3pLayout, main_name, name) -> X3pPoints:
+    """The binary data.bin (and valid.bin) a DataLink names, size- and MD5-checked."""
+    n, dtype = lay.n, lay.dtype
+    member = _member(zf, _text(link, "PointDataLink") or "bindata/data.bin", main_name, name)
+    raw_bytes = _read_member(zf, member, name, expected=n * dtype.itemsize)
+    checksums = {"data": _check_md5(raw_bytes, _text(link, "MD5ChecksumPointData"), member,
+                                    name)}
+    if len(raw_bytes) != n * dtype.itemsize:
+        raise InputFormatError(
+            f"{name!r}: {member} holds {len(raw_bytes)} bytes, expected {n * dtype.itemsize} "
+            f"({lay.sx} x {lay.sy} values of type {lay.dtype_code})"
+        )
+    raw = np.frombuffer(raw_bytes, dtype=dtype).astype(float)
+    valid = None
+    vlink, vholder = _valid_points_link(link, record3)
+    if vlink is not None:
+        vmember = _member(zf, vlink, main_name, name)
+        vbytes = _read_member(zf, vmember, name, expected=(n + 7) // 8 + 64)  # padding
+        checksums["valid"] = _check_md5(vbytes, _text(vholder, "MD5ChecksumValidPoints"),
+                                        vmember, name)
+        if len(vbytes) * 8 < n:
+            raise InputFormatError(f"{name!r}: {vmember} holds {len(vbytes) * 8} bits for {n} points")
+        bits = np.unpackbits(np.frombuffer(vbytes, dtype=np.uint8), bitorder="little")
+        valid = bits[:n].astype(bool)
+    return X3pPoints(raw, valid, checksums)
+
+
+def _listed_points(record3, lay: X3pLayout, name) -> X3pPoints:
+    """The Datum elements of a DataList: one value each, empty = invalid."""
+    dlist = _child(record3, "DataList")
+    if dlist is None:
+        raise InputFormatError(f"{name!r}: Record3 has neither DataLink nor DataList")
+    data = [c for c in dlist if _local(c.tag) == "Datum"]
+    if len(data) != lay.n:
+        raise InputFormatError(f"{name!r}: DataList has {len(data)} Datum, expected {lay.n}")
+    raw = np.empty(lay.n)
+    valid = np.ones(lay.n, dtype=bool)
+    for i, d in enumerate(data):
+        t = (d.text or "").strip()
+        if ";" in t:
+            t = t.split(";")[-1].strip()
+        if not t:
+            raw[i] = np.nan
+            valid[i] = False
+            continue
         try:
-            root = ET.fromstring(main_bytes)
-        except ET.ParseError as exc:
-            raise InputFormatError(f"{name!r}: main.xml is not valid XML: {exc}") from None
-        if _local(root.tag) not in ROOT_NAMES:
-            raise InputFormatError(
-                f"{name!r}: main.xml root is {_local(root.tag)!r}, not one of "
-                f"{', '.join(ROOT_NAMES)}: not an X3P file"
-            )
-        checksum_name = posixpath.join(posixpath.dirname(main_name), "main.checksum")
-        if checksum_name in zf.namelist():
-            stated = _read_member(zf, checksum_name, name).decode("ascii", errors="replace").split()
-            _check_md5(main_bytes, stated[0] if stated else None, "main.xml", name)
+            raw[i] = float(t)
+        except ValueError:
+            raise InputFormatError(f"{name!r}: Datum {i} = {t!r} is not a number") from None
+    return X3pPoints(raw, valid, {})
 
-        record1 = _child(root, "Record1")
-        record3 = _child(root, "Record3")
-        if record1 is None or record3 is None:
-            raise InputFormatError(f"{name!r}: main.xml lacks Record1 or Record3")
-        feature = (_text(record1, "FeatureType") or "").upper()
-        if feature not in ("SUR", "PRF"):
-            raise InputFormatError(
-                f"{name!r}: FeatureType {feature or '(none)'!r} is not supported: "
-                f"SUR (areal) and PRF (profile) are"
-            )
-        cx_inc, cx_off = _axis(record1, "CX", name, required=True)
-        cy_inc, cy_off = _axis(record1, "CY", name, required=feature == "SUR")
-        cz = _path(record1, "Axes", "CZ")
-        if cz is None:
-            raise InputFormatError(f"{name!r}: main.xml has no Record1/Axes/CZ")
-        dtype_code = (_text(cz, "DataType") or "D").upper()
-        if dtype_code not in DATA_TYPES:
-            raise InputFormatError(
-                f"{name!r}: CZ DataType {dtype_code!r} is not one of I, L, F, D"
-            )
-        z_inc = _float(cz, ("Increment",), name, 1.0)
-        z_off = _float(cz, ("Offset",), name, 0.0)
 
-        dims = _child(record3, "MatrixDimension")
-        try:
-            sx = int(_text(dims, "SizeX"))
-            sy = int(_text(dims, "SizeY") or 1)
-            sz = int(_text(dims, "SizeZ") or 1)
-        except (TypeError, ValueError):
-            raise InputFormatError(f"{name!r}: Record3/MatrixDimension SizeX/SizeY are missing") from None
-        if sz != 1:
-            raise InputFormatError(f"{name!r}: SizeZ = {sz}; only one layer (SizeZ = 1) is supported")
-        if feature == "PRF" and sy != 1:
-            raise InputFormatError(f"{name!r}: a PRF (profile) has SizeY = {sy}, expected 1")
-        if sx < 1 or sy < 1:
-            raise InputFormatError(f"{name!r}: Record3/MatrixDimension SizeX = {sx}, SizeY = {sy}: "
-                                   f"both must be positive")
-        n = sx * sy
-        dtype = DATA_TYPES[dtype_code]
-
-        link = _child(record3, "DataLink")
-        valid = None
-        checksums = {}
-        if link is not None:
-            member = _member(zf, _text(link, "PointDataLink") or "bindata/data.bin", main_name, name)
-            raw_bytes = _read_member(zf, member, name, expected=n * dtype.itemsize)
-            checksums["data"] = _check_md5(raw_bytes, _text(link, "MD5ChecksumPointData"),
-                                           member, name)
-            if len(raw_bytes) != n * dtype.itemsize:
-                raise InputFormatError(
-                    f"{name!r}: {member} holds {len(raw_bytes)} bytes, expected {n * dtype.itemsize} "
-                    f"({sx} x {sy} values of type {dtype_code})"
-                )
-            raw = np.frombuffer(raw_bytes, dtype=dtype).astype(float)
-            vlink, vholder = _valid_points_link(link, record3)
-            if vlink is not None:
-                vmember = _member(zf, vlink, main_name, name)
-                vbytes = _read_member(zf, vmember, name, expected=(n + 7) // 8 + 64)  # padding
-                checksums["valid"] = _check_md5(vbytes, _text(vholder, "MD5ChecksumValidPoints"),
-                                                vmember, name)
-                if len(vbytes) * 8 < n:
-                    raise InputFormatError(
-                        f"{name!r}: {vmember} holds {len(vbytes) * 8} bits for {n} points"
-                    )
-                bits = np.unpackbits(np.frombuffer(vbytes, dtype=np.uint8), bitorder="little")
-                valid = bits[:n].astype(bool)
-        else:
-            dlist = _child(record3, "DataList")
-            if dlist is None:
-                raise InputFormatError(f"{name!r}: Record3 has neither DataLink nor DataList")
-            data = [c for c in dlist if _local(c.tag) == "Datum"]
-            if len(data) != n:
-                raise InputFormatError(f"{name!r}: DataList has {len(data)} Datum, expected {n}")
-            raw = np.empty(n)
-            valid = np.ones(n, dtype=bool)
-            for i, d in enumerate(data):
-                t = (d.text or "").strip()
-                if ";" in t:
-                    t = t.split(";")[-1].strip()
-                if not t:
-                    raw[i] = np.nan
-                    valid[i] = False
-                    continue
-                try:
-                    raw[i] = float(t)
-                except ValueError:
-                    raise InputFormatError(f"{name!r}: Datum {i} = {t!r} is not a number") from None
-
-    if dtype_code in "IL":
-        z_m = z_off + raw * z_inc
-    else:
-        z_m = raw + z_off
+def _heights(lay: X3pLayout, pts: X3pPoints) -> tuple[np.ndarray, np.ndarray]:
+    """(heights [mm] (sy, sx), NaN where invalid; valid mask): CZ scaling applied."""
+    z_m = lay.z_off + pts.raw * lay.z_inc if lay.dtype_code in "IL" else pts.raw + lay.z_off
     finite = np.isfinite(z_m)
-    valid = finite if valid is None else (valid & finite)
-    z = np.where(valid, z_m * M_TO_MM, np.nan).reshape(sy, sx)
-    valid = valid.reshape(sy, sx)
+    valid = finite if pts.valid is None else (pts.valid & finite)
+    z = np.where(valid, z_m * M_TO_MM, np.nan).reshape(lay.sy, lay.sx)
+    return z, valid.reshape(lay.sy, lay.sx)
 
-    single = sy == 1
-    file_dx = cx_inc * M_TO_MM
-    file_dy = None if (single or cy_inc is None) else cy_inc * M_TO_MM
-    dx, dy = resolve_spacing(file_dx, file_dy, options, name, single)
-    unit, _ = resolve_height_unit("m", options, name)
+
+def _metadata(root, lay: X3pLayout, unit, valid, checksums) -> dict:
     rec2 = _child(root, "Record2")
     inst = _path(rec2, "Instrument")
     meta = {
-        "format": "x3p",
-        "feature_type": feature,
-        "height_unit": unit,
-        "length_unit": "m",
-        "z_data_type": dtype_code,
-        "x_offset_mm": cx_off * M_TO_MM,
-        "y_offset_mm": cy_off * M_TO_MM,
-        "n_invalid": int((~valid).sum()),
+        "format": "x3p", "feature_type": lay.feature, "height_unit": unit, "length_unit": "m",
+        "z_data_type": lay.dtype_code, "x_offset_mm": lay.cx_off * M_TO_MM,
+        "y_offset_mm": lay.cy_off * M_TO_MM, "n_invalid": int((~valid).sum()),
     }
     for key, value in (("date", _text(rec2, "Date")),
                        ("instrument", " ".join(filter(None, (_text(inst, "Manufacturer"),
@@ -368,8 +410,30 @@ def read(path, options, rows=None) -> HeightMap:
     for key, ok in checksums.items():
         if ok is not None:
             meta[f"md5_{key}"] = "ok" if ok else "mismatch"
-    return HeightMap(z, dx=dx, dy=dy, valid=None if valid.all() else valid, metadata=meta,
-                     source=path)
+    return meta
+
+
+def read(path, options, rows=None) -> HeightMap:
+    """The map of an X3P file: main.xml's layout, the points, heights [mm], metadata."""
+    name = path.name
+    try:
+        zf = zipfile.ZipFile(path)
+    except zipfile.BadZipFile as exc:
+        raise InputFormatError(f"{name!r} is not a valid ZIP archive (X3P): {exc}") from None
+    with zf:
+        main_name, root = _open_main(zf, name)
+        lay = _layout(root, name)
+        record3 = _child(root, "Record3")
+        link = _child(record3, "DataLink")
+        pts = (_linked_points(zf, link, record3, lay, main_name, name) if link is not None
+               else _listed_points(record3, lay, name))
+    z, valid = _heights(lay, pts)
+    single = lay.sy == 1
+    file_dy = None if (single or lay.cy_inc is None) else lay.cy_inc * M_TO_MM
+    dx, dy = resolve_spacing(lay.cx_inc * M_TO_MM, file_dy, options, name, single)
+    unit, _ = resolve_height_unit("m", options, name)
+    return HeightMap(z, dx=dx, dy=dy, valid=None if valid.all() else valid,
+                     metadata=_metadata(root, lay, unit, valid, pts.checksums), source=path)
 
 
 class X3pReader(Reader):

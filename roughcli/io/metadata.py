@@ -90,9 +90,8 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
                           f"{advice}", flagged))
             break
     z = np.asarray(hm.heights, dtype=float)
-    finite = z[np.isfinite(z)]
-    if finite.size:
-        span = float(finite.max() - finite.min())
+    if z.size and not np.isnan(z).all():
+        span = float(np.nanmax(z) - np.nanmin(z))  # reductions: no copy of the map
         if span > PLAUSIBLE_HEIGHT_RANGE_MM:
             unit = meta.get("height_unit", "?")
             flagged = options.height_unit is not None

@@ -11,6 +11,7 @@ import math
 import multiprocessing
 import os
 import sys
+import warnings
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -42,7 +43,8 @@ from roughcli.results.sections import (
 from roughcli.runs.conditioning import condition_sections, fit_map_form
 from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
-from roughcli.surface.form import Form
+from roughcli.surface import form as form_module
+from roughcli.surface.form import Form, FormSampleWarning, sample_rows
 from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
 
@@ -189,13 +191,24 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     # Bounded blocks: tiles in both directions, or whole rows (as few as fit) for
     # --level rows, whose row means need them.
     partial = hm.rows is not None and not in_memory
+    sample = sample_rows(hm.full_shape, rows) if partial else None
     if hm.rows is None or in_memory:
         blocks = [(hm.row_index, hm.heights, hm.valid_mask)]
+    elif sample is not None:  # a map too large to stream whole: whole rows, evenly spread
+        part = read_heightmap(path, options, rows=sample)
+        blocks = [(part.row_index, part.heights, part.valid_mask)]
     elif level == "rows":
         blocks = iter_row_blocks(path, options)
     else:
         blocks = iter_blocks(path, options)
     form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg["input.form"])
+    if sample is not None:
+        ny, nx = hm.full_shape
+        note = (f"{sample.size} of {ny} rows (evenly spaced, with the sections): the map's "
+                f"{ny * nx:.3g} points exceed {form_module.FORM_FULL_POINTS:.3g}")
+        form = replace(form, fitted_on=note)
+        warnings.warn(f"{path.name!r}: the form was fitted on {note}", FormSampleWarning,
+                      stacklevel=2)
     if partial:  # partial read: the form came from a chunked pass; read the rows
         hm = read_heightmap(path, options, rows=rows)
     if hm.rows is None and hm.heights.shape[0] > 1:  # keep only the chosen rows
@@ -503,7 +516,7 @@ def form_attrs(prep: PreparedRun) -> dict:
         "form_rule": "--level rows: row means removed, then --form" if cfg["input.level"] == "rows"
         else ("--level none: nothing removed" if f.kind == "none" and cfg["input.level"] == "none"
               else ("--level mean: the mean height" if cfg["input.level"] == "mean"
-                    else "--form, fitted to every valid point of the map")),
+                    else f"--form, fitted to {f.fitted_on}")),
         "form_radius_mm": f.radius if math.isfinite(f.radius) else "n/a",
         "form_terms": ", ".join(f.terms) or "none",
         "form_coefficients_mm": ", ".join(f"{c:.17g}" for c in f.coefficients) or "none",

@@ -55,15 +55,29 @@ import numpy as np
 from ..errors import InputFormatError, ParameterError
 
 __all__ = ["FORM_KINDS", "MAX_POLY_DEGREE", "Form", "RowLevelling", "parse_form", "fit_form",
-           "fit_form_blocks", "level_rows"]
+           "fit_form_blocks", "level_rows", "sample_rows", "FORM_FULL_POINTS",
+           "FORM_SAMPLE_POINTS", "MAX_EXTENT_MM", "FormSampleWarning"]
 
 FORM_KINDS = ("none", "mean", "plane", "poly:N", "cylinder-x", "cylinder-y", "sphere")
 MAX_POLY_DEGREE = 6
 # Points per QR update: bounds the memory of one update at CHUNK_POINTS x (params + 1).
 CHUNK_POINTS = 65536
+#: Maps up to this many points are fitted on every valid point; larger ones on a sample of
+#: whole rows (:func:`sample_rows`): the fit streams ~4 M points/s, so 2^26 points take
+#: ~15 s and the 2048 x 1e6 map of issue 20 took 515 s.
+FORM_FULL_POINTS = 2**26
+#: Points of the row sample of a larger map (whole rows, evenly spaced, with the sections).
+FORM_SAMPLE_POINTS = 2**24
+#: Widest map accepted [mm] (1 km): beyond it the pixel size is a unit slip, and the
+#: coordinates' squares (form fit, kernel) would overflow float64 long before 1e154 mm.
+MAX_EXTENT_MM = 1e6
 # A triangular factor whose diagonal falls below this fraction of its largest entry means
 # the valid points do not determine the model (e.g. all valid points on one line).
 RANK_TOL = 1e-10
+
+
+class FormSampleWarning(UserWarning):
+    """The form of a very large map was fitted on a sample of its rows, not every point."""
 
 
 def parse_form(kind) -> tuple[str, int | None]:
@@ -188,6 +202,9 @@ class Form:
         RMS of the valid heights about the form (residual of the fit).
     count : int
         Number of valid points fitted.
+    fitted_on : str
+        What the fit saw: every valid point of the map, or the row sample of a large map
+        (set by the caller that chose it, see :func:`sample_rows`).
     """
 
     kind: str
@@ -202,6 +219,7 @@ class Form:
     count: int
     _terms: tuple = field(repr=False, hash=False)
     _scaling: _Scaling = field(repr=False)
+    fitted_on: str = "every valid point of the map"
 
     def evaluate(self, rows) -> np.ndarray:
         """z_f [mm] on the given row indices, shape (len(rows), nx).
@@ -301,6 +319,12 @@ def fit_form_blocks(blocks, shape, dx: float, dy: float, kind="plane") -> Form:
     ny, nx = (int(n) for n in shape)
     if not (np.isfinite(dx) and dx > 0) or (ny > 1 and not (np.isfinite(dy) and dy > 0)):
         raise ParameterError(f"`dx`, `dy` must be positive pixel sizes in mm, got {dx!r}, {dy!r}")
+    for label, n, d in (("dx", nx, dx), ("dy", ny, dy if ny > 1 else 0.0)):
+        if n * d > MAX_EXTENT_MM:
+            raise ParameterError(
+                f"pixel size {label} = {d:g} mm makes the map {n * d:.3g} mm long ({n} "
+                f"points): no surface measurement spans more than {MAX_EXTENT_MM:g} mm; check "
+                f"--pixel-size or the file's length unit")
     name = f"poly:{degree}" if model == "poly" else model
     terms = _terms(model, degree, nx > 1, ny > 1)
     dyv = dy if ny > 1 else 0.0
@@ -375,6 +399,27 @@ def _physical(model, terms, coef, s: _Scaling) -> dict:
         out["centre_x"] = s.xc - a / (2 * kx) if kx else math.nan
         out["centre_y"] = s.yc - b / (2 * kx) if kx else math.nan
     return out
+
+
+def sample_rows(shape, keep=(), full_points: int | None = None,
+                sample_points: int | None = None):
+    """Rows to fit the form on: None (every row) for a map of at most ``full_points``
+    points, else about ``sample_points`` points of whole rows evenly spaced from the first
+    to the last row, plus the rows in ``keep`` (the sections), sorted and unique. The
+    defaults are the module's :data:`FORM_FULL_POINTS` and :data:`FORM_SAMPLE_POINTS`.
+
+    A plane or low-order form is fixed by a few well-spread rows: the sample changes the
+    fitted tilt by the roughness' own scatter, not by the form's. At least 2 rows (the y
+    terms need two), at most all of them.
+    """
+    full_points = FORM_FULL_POINTS if full_points is None else full_points
+    sample_points = FORM_SAMPLE_POINTS if sample_points is None else sample_points
+    ny, nx = (int(n) for n in shape)
+    if ny * nx <= full_points:
+        return None
+    k = min(ny, max(2, sample_points // max(nx, 1)))
+    spread = np.unique(np.round(np.linspace(0, ny - 1, k)).astype(int))
+    return np.union1d(spread, np.asarray(keep, dtype=int))
 
 
 def fit_form(heights, valid, dx: float, dy: float, kind="plane") -> Form:
