@@ -24,7 +24,9 @@ Formats (``docs/formats.md`` says how each one's metadata is taken)
                               matrix reader cannot parse (``metadata["reader"]`` says so)
 
 Every height map's ``metadata["reader"]`` names the reader; :func:`check_plausible` warns
-of an implausible pixel size or height range.
+of an implausible pixel size or height range, or refuses it for a solve
+(``read_heightmap(..., refuse_implausible=True)``) unless the user's flag gave or
+confirmed the value.
 """
 
 from __future__ import annotations

@@ -26,6 +26,10 @@ What is taken:
   rows = y;
 - ``info`` (instrument, acquisition time, ...) as a JSON-serialisable dict.
 
+Corrections of the library's readers (:data:`SPACING_FIXES`): NanoFocus ``.nms``, whose
+header spacing is in nm where the library (1.x) reads mm.
+
+Every item of metadata the file lacks (unit, lateral sizes) is named in one message.
 A non-uniform line scan is read only with ``--resample`` (linear, onto uniform x).
 Errors of the library are one line; its import-time warnings (NuMPI's "Could not import
 mpi4py" notice) are silenced around the import only.
@@ -209,7 +213,7 @@ def _missing(ch, options, name):
 def _nms_spacing(reader, ch):
     """(dx, dy) [mm] of a NanoFocus .nms file, from its header.
 
-    The header's spacing (offset 1384, two doubles) is in nm: SurfaceTopography's
+    The header's spacing (two doubles at byte 1376) is in nm: SurfaceTopography's
     NMSReader (1.x) reads it as mm, which makes the pixel 10^6 too large (the example
     file's 312.5 becomes 312.5 mm where the instrument, a µsurf with 512 x 512 points on
     its 160 µm field, measured 312.5 nm). The heights (zmin, zmax in µm) are right.
