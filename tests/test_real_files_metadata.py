@@ -237,3 +237,32 @@ def test_headerless_nonuniform_scans_name_resample(name):
     x, z = _printed_xz(name, 0)
     xu = np.linspace(x[0], x[-1], x.size)
     np.testing.assert_allclose(hm.heights[0], np.interp(xu, x, z) * 1e-3, rtol=1e-12)
+
+
+def test_partial_read_refuses_implausible_heights_of_the_sections(tmp_path):
+    from conftest import write_h5
+
+    z = np.zeros((4, 16))
+    z[2, 5] = 30.0  # a 30 mm peak in row 2: the heights are in mm, not um
+    p = write_h5(tmp_path / "m.h5", z, attrs={"dx": 0.001, "dy": 0.001, "length_unit": "mm",
+                                             "height_unit": "mm"})
+    r = _solve(p, "--sections", "0.002", "-o", tmp_path / "r.nc")
+    assert r.exit_code == 2
+    assert r.output.strip() == (
+        "roughcontact: error: 'm.h5': height range 30 mm (unit mm from attribute height_unit of "
+        "'/heights') is "
+        "implausible for a profilometer (over 10 mm): check the height unit; --height-unit "
+        "mm confirms it")
+    r = _solve(p, "--sections", "0.002", "--height-unit", "mm", "-o", tmp_path / "r.nc")
+    assert r.exit_code == 0, r.output
+
+
+def test_truncated_tmd_is_one_line(tmp_path):
+    _st()
+    p = tmp_path / "cut.tmd"
+    p.write_bytes((DATA / "tmd-1.tmd").read_bytes()[:2000])
+    with pytest.raises(InputFormatError) as e:
+        read_heightmap(p)
+    assert str(e.value) == (
+        "SurfaceTopography cannot read 'cut.tmd': The file ended after 1920 of 360000 bytes "
+        "of a data block; it is probably truncated.")

@@ -175,8 +175,14 @@ def _metadata(f, ds, path, options):
     (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
         lambda: resolve_spacing(file_dx, file_dy, options, path.name, single),
         lambda: resolve_height_unit(height_unit, options, path.name))
+    unit_key = "height_unit" if "height_unit" in attrs else "units"
+    prov = {"height_unit": f"attribute {unit_key} of {ds.name!r}" if height_unit is not None
+            else "--height-unit",
+            "pixel_size": (f"attributes dx/dy of {ds.name!r} [{length_unit}]"
+                           if "dx" in attrs or "dy" in attrs
+                           else "coordinates x/y" if file_dx is not None else "--pixel-size")}
     meta = {"format": "hdf5", "dataset": ds.name, "height_unit": unit,
-            "length_unit": length_unit or "mm"}
+            "length_unit": length_unit or "mm", "provenance": prov}
     return dx, dy, factor, meta
 
 

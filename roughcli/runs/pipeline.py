@@ -25,6 +25,7 @@ from roughcli.contact.kernel import InfluenceOperator, contact_modulus
 from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import (
     BLOCK_VALUES,
+    ImplausibleMetadataWarning,
     ReadOptions,
     iter_blocks,
     iter_row_blocks,
@@ -195,7 +196,7 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     if hm.rows is None or in_memory:
         blocks = [(hm.row_index, hm.heights, hm.valid_mask)]
     elif sample is not None:  # a map too large to stream whole: whole rows, evenly spread
-        part = read_heightmap(path, options, rows=sample)
+        part = _read_again(path, options, sample)
         blocks = [(part.row_index, part.heights, part.valid_mask)]
     elif level == "rows":
         blocks = iter_row_blocks(path, options)
@@ -210,7 +211,7 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
         warnings.warn(f"{path.name!r}: the form was fitted on {note}", FormSampleWarning,
                       stacklevel=2)
     if partial:  # partial read: the form came from a chunked pass; read the rows
-        hm = read_heightmap(path, options, rows=rows)
+        hm = _read_again(path, options, rows)
     if hm.rows is None and hm.heights.shape[0] > 1:  # keep only the chosen rows
         hm = HeightMap(hm.heights[rows], dx=hm.dx, dy=hm.dy,
                        valid=None if hm.valid is None else hm.valid[rows], rows=rows,
@@ -259,6 +260,14 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     return PreparedRun(cfg, path, hm, rows, form, e_prime, radius, float(ref_len),
                        ref_source, None if g0 is None else float(g0), load, g0_rule, missing,
                        cond.spikes, cond.x_range, cond.full_kernel_range, float(sq))
+
+
+def _read_again(path, options, rows) -> HeightMap:
+    """Rows of a file read in parts, after its first (metadata) read: its heights refuse an
+    implausible range; the first read's warnings are not repeated."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ImplausibleMetadataWarning)
+        return read_heightmap(path, options, rows=rows, refuse_implausible=True)
 
 
 def _partial(path, options) -> bool:
