@@ -93,8 +93,8 @@ def test_single_profile(tmp_path):
 def test_describe_needs_metadata(tmp_path):
     p = tmp_path / "n.csv"
     p.write_text("1,2,3\n4,5,6\n")
-    with pytest.raises(MetadataError, match="pixel size could not be read"):
-        describe(p)
+    with pytest.raises(MetadataError, match="^pixel size and height unit could not be read"):
+        describe(p)  # both missing items in one message
     d = describe(p, ReadOptions(pixel_size=0.01, height_unit="nm"), level="none")
     assert d["sq_mm"] == pytest.approx(np.sqrt(np.mean(np.arange(1, 7) ** 2)) * 1e-6)
 
