@@ -53,9 +53,17 @@ def test_nms_pixel_is_the_header_spacing_in_nm():
 
 
 def test_nms_solves_without_implausible_warning(tmp_path):
-    r = _solve(DATA / "nms-1.nms", "--sections", "0.08", "-o", tmp_path / "r.nc")
+    import xarray as xr
+
+    out = tmp_path / "r.nc"
+    r = _solve(DATA / "nms-1.nms", "--sections", "0.08", "-o", out)
     assert r.exit_code == 0, r.output
     assert "implausible" not in r.output
+    ds = xr.load_dataset(out, engine="h5netcdf")
+    # 1 N/mm on a 160 um section of an elastic steel pair touches a few nodes (the 10^6
+    # pixel put every section in full contact); 512 nodes, 256 the middle row
+    assert int(ds["row"][0]) == 256
+    assert 0 < float(ds["contact_fraction"][0]) < 0.05
 
 
 # --- implausible metadata stops a solve --------------------------------------------------
