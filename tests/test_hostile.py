@@ -557,13 +557,18 @@ def test_wide_map_solved_within_a_bounded_block(tmp_path, ny):
     assert ds.sizes["section"] == 1
     # The plane fitted by tiles equals the normal equations of the whole map, summed here
     # in closed form over the grid (x = j dx, y = i dy) and over the non-zero chunks.
-    with h5py.File(path) as f:
-        z = f["heights"][:].astype(float) * 1e-3  # mm
-    ii, jj = np.nonzero(z)
-    x, y, zv = jj * 0.001, ii * 0.001, z[ii, jj]
+    # ny = 512: 2^28 points, over FORM_FULL_POINTS: the form is fitted on 32 rows evenly
+    # spaced 0..511 (and section row 0), so the sums run over those rows only
     nx = 2**19
+    used = (np.arange(ny) if ny * nx <= 2**26
+            else np.unique(np.round(np.linspace(0, ny - 1, 2**24 // nx)).astype(int)))
+    with h5py.File(path) as f:
+        z = f["heights"][used.tolist(), :].astype(float) * 1e-3  # mm
+    ii, jj = np.nonzero(z)
+    x, y, zv = jj * 0.001, used[ii] * 0.001, z[ii, jj]
     sx, sxx = np.arange(nx).sum() * 0.001, (np.arange(nx) ** 2).sum() * 1e-6
-    sy, syy = np.arange(ny).sum() * 0.001, (np.arange(ny) ** 2).sum() * 1e-6
+    sy, syy = used.sum() * 0.001, (used ** 2).sum() * 1e-6
+    ny = used.size
     n = ny * nx
     ata = np.array([[n, sx * ny, sy * nx], [sx * ny, sxx * ny, sx * sy],
                     [sy * nx, sx * sy, syy * nx]])
