@@ -13,7 +13,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import BLOCK_VALUES, Reader, tile_shape
 from roughcli.io.magic import HDF5_MAGIC
-from roughcli.io.metadata import resolve_height_unit, resolve_spacing
+from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "iter_row_blocks", "iter_blocks"]
@@ -171,11 +171,18 @@ def _metadata(f, ds, path, options):
     if file_dx is None and file_dy is not None:
         file_dx = file_dy
     single = ny == 1 or nx == 1
-    dx, dy = resolve_spacing(file_dx, file_dy, options, path.name, single)
     height_unit = _attr_str(attrs.get("height_unit", attrs.get("units")))
-    unit, factor = resolve_height_unit(height_unit, options, path.name)
+    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+        lambda: resolve_spacing(file_dx, file_dy, options, path.name, single),
+        lambda: resolve_height_unit(height_unit, options, path.name))
+    unit_key = "height_unit" if "height_unit" in attrs else "units"
+    prov = {"height_unit": f"attribute {unit_key} of {ds.name!r}" if height_unit is not None
+            else "--height-unit",
+            "pixel_size": (f"attributes dx/dy of {ds.name!r} [{length_unit}]"
+                           if "dx" in attrs or "dy" in attrs
+                           else "coordinates x/y" if file_dx is not None else "--pixel-size")}
     meta = {"format": "hdf5", "dataset": ds.name, "height_unit": unit,
-            "length_unit": length_unit or "mm"}
+            "length_unit": length_unit or "mm", "provenance": prov}
     return dx, dy, factor, meta
 
 

@@ -11,6 +11,7 @@ import math
 import multiprocessing
 import os
 import sys
+import warnings
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -24,6 +25,7 @@ from roughcli.contact.kernel import InfluenceOperator, contact_modulus
 from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import (
     BLOCK_VALUES,
+    ImplausibleMetadataWarning,
     ReadOptions,
     iter_blocks,
     iter_row_blocks,
@@ -42,7 +44,8 @@ from roughcli.results.sections import (
 from roughcli.runs.conditioning import condition_sections, fit_map_form
 from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
-from roughcli.surface.form import Form
+from roughcli.surface import form as form_module
+from roughcli.surface.form import Form, FormSampleWarning, sample_rows
 from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows, describe_choice
 
@@ -175,8 +178,9 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     else:
         path = Path(path)
         options = _read_options(cfg)
-        hm = (read_heightmap(path, options, rows=[]) if _partial(path)
-              else read_heightmap(path, options))
+        # a solve refuses implausible metadata the user did not confirm (exit 2)
+        hm = read_heightmap(path, options, rows=[] if _partial(path, options) else None,
+                            refuse_implausible=True)
     if hm.nx < 2:
         raise InputFormatError(f"{path.name!r}: a section needs at least 2 points, got {hm.nx}")
     rows = choose_rows(_section_choice(cfg), hm.ny, hm.dy)
@@ -188,15 +192,26 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     # Bounded blocks: tiles in both directions, or whole rows (as few as fit) for
     # --level rows, whose row means need them.
     partial = hm.rows is not None and not in_memory
+    sample = sample_rows(hm.full_shape, rows) if partial else None
     if hm.rows is None or in_memory:
         blocks = [(hm.row_index, hm.heights, hm.valid_mask)]
+    elif sample is not None:  # a map too large to stream whole: whole rows, evenly spread
+        part = _read_again(path, options, sample)
+        blocks = [(part.row_index, part.heights, part.valid_mask)]
     elif level == "rows":
         blocks = iter_row_blocks(path, options)
     else:
         blocks = iter_blocks(path, options)
     form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg["input.form"])
+    if sample is not None:
+        ny, nx = hm.full_shape
+        note = (f"{sample.size} of {ny} rows (evenly spaced, with the sections): the map's "
+                f"{ny * nx:.3g} points exceed {form_module.FORM_FULL_POINTS:.3g}")
+        form = replace(form, fitted_on=note)
+        warnings.warn(f"{path.name!r}: the form was fitted on {note}", FormSampleWarning,
+                      stacklevel=2)
     if partial:  # partial read: the form came from a chunked pass; read the rows
-        hm = read_heightmap(path, options, rows=rows)
+        hm = _read_again(path, options, rows)
     if hm.rows is None and hm.heights.shape[0] > 1:  # keep only the chosen rows
         hm = HeightMap(hm.heights[rows], dx=hm.dx, dy=hm.dy,
                        valid=None if hm.valid is None else hm.valid[rows], rows=rows,
@@ -247,9 +262,17 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
                        cond.spikes, cond.x_range, cond.full_kernel_range, float(sq))
 
 
-def _partial(path) -> bool:
+def _read_again(path, options, rows) -> HeightMap:
+    """Rows of a file read in parts, after its first (metadata) read: its heights refuse an
+    implausible range; the first read's warnings are not repeated."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ImplausibleMetadataWarning)
+        return read_heightmap(path, options, rows=rows, refuse_implausible=True)
+
+
+def _partial(path, options) -> bool:
     try:
-        return reader_for(Path(path)).partial
+        return reader_for(Path(path), options).partial
     except (RoughContactError, OSError):  # read_heightmap raises the proper message
         return False
 
@@ -503,7 +526,7 @@ def form_attrs(prep: PreparedRun) -> dict:
         "form_rule": "--level rows: row means removed, then --form" if cfg["input.level"] == "rows"
         else ("--level none: nothing removed" if f.kind == "none" and cfg["input.level"] == "none"
               else ("--level mean: the mean height" if cfg["input.level"] == "mean"
-                    else "--form, fitted to every valid point of the map")),
+                    else f"--form, fitted to {f.fitted_on}")),
         "form_radius_mm": f.radius if math.isfinite(f.radius) else "n/a",
         "form_terms": ", ".join(f.terms) or "none",
         "form_coefficients_mm": ", ".join(f"{c:.17g}" for c in f.coefficients) or "none",
