@@ -31,12 +31,18 @@ SCHEMA = {
         # elastic-perfectly-plastic cap on the pressure (SPEC Sec. 10); None: elastic
         "hardness": (float, "MPa", None),
         "radius_y": (float, "mm", math.inf),  # y-z plane, areal mode only (SPEC Sec. 9)
+        # thermal conductivity for the contact conductance (SPEC Sec. 13); None: none
+        "conductivity": (float, "W/(m K)", None),
     },
     "body2": {
         "modulus": (float, "Pa", 210e9),
         "poisson": (float, "1", 0.3),
         "radius": (float, "mm", math.inf),
         "radius_y": (float, "mm", math.inf),
+        # the counter-face's measured map (rough on rough, roughcli.surface.composite)
+        "surface": (str, "", None),
+        "shift": (list, "mm", None),  # [X, Y] of the counter's first pixel; None: 0, 0
+        "conductivity": (float, "W/(m K)", None),
     },
     "loading": {
         "g0": (object, "mm", "auto"),  # number, or "auto" = 0.2 Sq (paper Sec. 3.2)
@@ -272,6 +278,16 @@ def validate(cfg: RunConfig) -> None:
             raise ParameterError(f"{body}.radius_y = {r!r} mm must be positive (inf: flat along y)")
     if cfg["input.decimal"] not in (None, ".", ","):
         raise ParameterError(f"input.decimal = {cfg['input.decimal']!r} must be '.' or ','")
+    shift = cfg["body2.shift"]
+    if shift is not None and (len(shift) != 2 or not all(math.isfinite(v) for v in shift)):
+        raise ParameterError(f"--counter-shift (body2.shift) = {list(shift)!r}: give two "
+                             f"lengths X,Y in mm, e.g. 0.1,0")
+    if shift is not None and cfg["body2.surface"] is None:
+        raise ParameterError("--counter-shift (body2.shift) places the counter-face's map: "
+                             "give --counter FILE (body2.surface) too, or drop the shift")
+    from .lubrication.conductance import check_conductivities
+
+    check_conductivities(cfg["body1.conductivity"], cfg["body2.conductivity"])
     budget = cfg["solver.memory_budget"]
     if not (math.isfinite(budget) and budget > 0):
         raise ParameterError(f"--memory-budget = {budget!r} MiB must be a positive size")

@@ -16,7 +16,8 @@ __all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "probl
            "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
            "FrictionOpt", "BoundaryChoice", "MissingChoice",
            "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "QuietOpt", "DebugOpt",
-           "ArealOpt", "MeanPressureOpt", "RadiusY1Opt", "RadiusY2Opt", "MemoryBudgetOpt"]
+           "ArealOpt", "MeanPressureOpt", "RadiusY1Opt", "RadiusY2Opt", "MemoryBudgetOpt",
+           "CounterOpt", "CounterShiftOpt", "Conductivity1Opt", "Conductivity2Opt"]
 
 
 class OutputFormat(str, Enum):
@@ -131,6 +132,21 @@ RadiusY1Opt = Annotated[float | None, typer.Option("--radius-y1", help="Radius o
 RadiusY2Opt = Annotated[float | None, typer.Option("--radius-y2", help="Radius of the counter-body in the y-z plane in mm, --areal only (default inf: a cylinder along y).")]
 MemoryBudgetOpt = Annotated[float | None, typer.Option(help="Refuse a request whose solve would need more than this many MiB (the chosen sections held together, or the whole map with --areal; default 2048).")]
 
+CounterOpt = Annotated[Path | None, typer.Option("--counter", help="The counter-face's measured map (ring against liner): solved as the composite z = z1 + z2 against a flat, read and form-removed like the input (default: none, a smooth counter-body).", show_default=False)]
+CounterShiftOpt = Annotated[str | None, typer.Option("--counter-shift", help="X,Y in mm: where the counter's first pixel sits in the input's frame (default 0,0).", show_default=False)]
+Conductivity1Opt = Annotated[float | None, typer.Option("--conductivity1", help="Thermal conductivity of the rough body in W/(m K): with --conductivity2, the contact conductance per step (default: none).", show_default=False)]
+Conductivity2Opt = Annotated[float | None, typer.Option("--conductivity2", help="Thermal conductivity of the counter-body in W/(m K) (default: none).", show_default=False)]
+
+
+def _shift(text):
+    """--counter-shift X,Y -> [X, Y]; anything else is passed on for the config to refuse."""
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in str(text).split(",")]
+    except ValueError:
+        return str(text)
+
 
 def problem_flags(*, g0, **values) -> dict:
     """The ``section__key`` flags of the physical, solver and input options.
@@ -161,6 +177,9 @@ def problem_flags(*, g0, **values) -> dict:
         stress__enabled=v("stress"), stress__depth=v("stress_depth"),
         stress__points=v("stress_points"), stress__friction=v("friction"),
         output__fields=v("fields"), output__compress=v("compress"),
+        body2__surface=None if v("counter") is None else str(v("counter")),
+        body2__shift=_shift(v("counter_shift")),
+        body1__conductivity=v("conductivity1"), body2__conductivity=v("conductivity2"),
     )
 
 

@@ -31,7 +31,11 @@ from roughcli.cli._options import (
     BoundaryOpt,
     ChannelOpt,
     CompressOpt,
+    Conductivity1Opt,
+    Conductivity2Opt,
     ConfigOpt,
+    CounterOpt,
+    CounterShiftOpt,
     DatasetOpt,
     DebugOpt,
     DecimalOpt,
@@ -121,6 +125,10 @@ def solve(
     radius_y2: RadiusY2Opt = None,
     areal: ArealOpt = False,
     memory_budget: MemoryBudgetOpt = None,
+    counter: CounterOpt = None,
+    counter_shift: CounterShiftOpt = None,
+    conductivity1: Conductivity1Opt = None,
+    conductivity2: Conductivity2Opt = None,
     solver: SolverOpt = None,
     tol: TolOpt = None,
     max_iter: MaxIterOpt = None,
@@ -172,7 +180,9 @@ def solve(
         stress=stress, stress_depth=stress_depth, stress_points=stress_points, friction=friction,
         dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
         length_unit=length_unit, decimal=decimal, channel=channel, fields=fields, compress=compress, mean_pressure=mean_pressure,
-        radius_y1=radius_y1, radius_y2=radius_y2, memory_budget=memory_budget)
+        radius_y1=radius_y1, radius_y2=radius_y2, memory_budget=memory_budget,
+        counter=counter, counter_shift=counter_shift, conductivity1=conductivity1,
+        conductivity2=conductivity2)
     if not areal and (radius_y1 is not None or radius_y2 is not None):
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
     if areal and load is not None:

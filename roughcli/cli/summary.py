@@ -20,6 +20,7 @@ def summary(
                                            show_default=False)],
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,
+    contact_law: Annotated[bool, typer.Option("--contact-law", help="A sweep's contact law per step (h/sigma, h, p_c, contact fraction, stiffness, conductance) for a lubrication code: -f csv for the plain table.")] = False,
     debug: DebugOpt = False,
 ):
     """Print the per-section results and the run's parameters of a result file.
@@ -34,6 +35,15 @@ def summary(
     ds = guarded(debug, open_result, result, allow_batch=True)
     from roughcli.results.curves import is_sweep
 
+    if contact_law:
+        from roughcli.cli.contact_laws import NO_LAWS, print_contact_law
+
+        if not is_sweep(ds):
+            from roughcli.cli._app import fail
+
+            fail(f"{result.name!r} {NO_LAWS}")
+        print_contact_law(ds, fmt.value, stderr_console(), result.name)
+        return
     if is_sweep(ds):  # a file from `roughcontact sweep`: the curves, one row per step
         from roughcli.cli.sweep import CurveFormat, print_curves
 

@@ -31,7 +31,11 @@ from roughcli.cli._options import (
     BoundaryOpt,
     ChannelOpt,
     CompressOpt,
+    Conductivity1Opt,
+    Conductivity2Opt,
     ConfigOpt,
+    CounterOpt,
+    CounterShiftOpt,
     DatasetOpt,
     DebugOpt,
     DecimalOpt,
@@ -138,6 +142,10 @@ def sweep(
     radius_y2: RadiusY2Opt = None,
     memory_budget: MemoryBudgetOpt = None,
     form: FormOpt = None,
+    counter: CounterOpt = None,
+    counter_shift: CounterShiftOpt = None,
+    conductivity1: Conductivity1Opt = None,
+    conductivity2: Conductivity2Opt = None,
     lambda_c: LambdaCOpt = None,
     lambda_s: LambdaSOpt = None,
     filter_ends: FilterEndsOpt = None,
@@ -212,7 +220,9 @@ def sweep(
         workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
         dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
         length_unit=length_unit, fields=None, compress=compress, radius_y1=radius_y1,
-        radius_y2=radius_y2, memory_budget=memory_budget, form=form, lambda_c=lambda_c,
+        radius_y2=radius_y2, memory_budget=memory_budget,
+        counter=counter, counter_shift=counter_shift, conductivity1=conductivity1,
+        conductivity2=conductivity2, form=form, lambda_c=lambda_c,
         lambda_s=lambda_s, filter_ends=filter_ends, despike=despike, decimal=decimal,
         channel=channel)
     cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
@@ -299,6 +309,12 @@ def print_curves(ds, fmt, console, written=None):
         sys.stdout.write(rows_to_csv(rows))
         return
     console.print(curves_table(ds, rows))
+    from roughcli.results.contact_laws import has_contact_laws
+
+    if has_contact_laws(ds):
+        from roughcli.cli.contact_laws import fits_table
+
+        console.print(fits_table(ds))
     if written is not None:
         console.print(f"wrote {written}", markup=False)
 

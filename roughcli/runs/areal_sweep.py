@@ -186,6 +186,9 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
                               length=op.area, contact_modulus=prep.base.contact_modulus,
                               slope=slope)
     attrs = _sweep_attrs(prep, control, steps, solver_name, command_line)
-    return areal_sweep_dataset(steps, records, control=control, fd=fd, rms_slope=slope,
-                               kappa=kappa, kappa_points=points,
-                               capped=hardness is not None, attrs=attrs)
+    ds = areal_sweep_dataset(steps, records, control=control, fd=fd, rms_slope=slope,
+                             kappa=kappa, kappa_points=points,
+                             capped=hardness is not None, attrs=attrs)
+    from roughcli.runs.lubrication import with_contact_laws
+
+    return with_contact_laws(ds, prep.base, prep.heights, op.area)

@@ -42,6 +42,7 @@ from roughcli.results.sections import (
 from roughcli.runs.conditioning import condition_sections, fit_map_form
 from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
+from roughcli.surface.composite import counter_attrs
 from roughcli.surface.form import Form
 from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
@@ -169,6 +170,13 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     mode, which holds every row); the 2^32-point limit of the form pass still applies.
     """
     in_memory = isinstance(path, HeightMap)
+    if not in_memory and cfg.get("body2.surface") is not None:  # rough on rough (SPEC 13)
+        from roughcli.surface.composite import composite_heightmap
+
+        path = composite_heightmap(path, cfg["body2.surface"], _read_options(cfg),
+                                   level=cfg["input.level"], form=cfg["input.form"],
+                                   shift=cfg.get("body2.shift"))
+        in_memory = True
     if in_memory:
         hm = path
         path = hm.source if hm.source is not None else Path("<in-memory height map>")
@@ -448,6 +456,7 @@ def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
         "missing_policy": cfg["input.missing"],
         "missing_max_gap_points": cfg["input.max_gap"],
         **form_attrs(prep),
+        **counter_attrs(hm.metadata),
         "modulus1_Pa": cfg["body1.modulus"],
         "poisson1": cfg["body1.poisson"],
         "radius1_mm": str(cfg["body1.radius"]),

@@ -30,6 +30,7 @@ from roughcli.results.curves import (
     step_values,
     sweep_dataset,
 )
+from roughcli.runs.lubrication import with_contact_laws
 from roughcli.runs.pipeline import (
     FAST_SERIAL_POINTS,
     PreparedRun,
@@ -331,5 +332,7 @@ def run_sweep(path, cfg: RunConfig, *, loads=None, approaches=None, on_step_done
     sections = _sweep_sections(prep, control, steps, prep.config["solver.workers"],
                                on_step_done)
     attrs = sweep_attrs(prep, control, steps, command_line)
-    return sweep_dataset([s["row"] for s in sections], [s["y"] for s in sections], steps,
-                         sections, control=control, attrs=attrs)
+    ds = sweep_dataset([s["row"] for s in sections], [s["y"] for s in sections], steps,
+                       sections, control=control, attrs=attrs)
+    return with_contact_laws(ds, prep, [prep.missing[s["row"]].heights for s in sections],
+                             prep.heightmap.nx * prep.heightmap.dx)
