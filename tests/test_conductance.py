@@ -96,3 +96,25 @@ def test_conductance_formula_units():
     assert conductance(2 * E_STAR * 0.1, E_PRIME, 50.0, 50.0, areal=True) == \
         pytest.approx(0.01, rel=1e-14)
     assert math.isclose(conductance(E_STAR, E_PRIME, 10.0, 30.0, areal=False), 15.0)
+
+
+def test_solve_areal_conductance_is_holm(tmp_path, monkeypatch):
+    """One areal solve (solve --areal): stiffness and conductance scalars, C = 2 k_h a."""
+    import xarray as xr
+
+    from roughcli.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    n, dx, radius, force = 256, 0.002, 10.0, 20.0
+    path = sphere_map(tmp_path / "ball.h5", n, dx, radius)
+    res = runner.invoke(app, ["solve", str(path), "--areal", "--level", "none",
+                              "--mean-pressure", str(force / (n * dx) ** 2),
+                              "--conductivity1", "50", "--conductivity2", "50", "-o", "a.nc",
+                              "-q"])
+    assert res.exit_code == 0, stderr_of(res)
+    a = (3 * force * radius / (4 * E_STAR)) ** (1 / 3)
+    with xr.open_dataset(tmp_path / "a.nc") as ds:
+        assert float(ds["stiffness"]) == pytest.approx(2 * E_STAR * a, rel=0.01)
+        assert float(ds["conductance"]) == pytest.approx(2 * 50.0 * a * 1e-3, rel=0.01)
+        assert ds["conductance"].attrs["units"] == "W K-1"
+        assert ds.attrs["conductivity2_W_per_m_K"] == 50.0

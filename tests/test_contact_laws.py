@@ -172,3 +172,21 @@ def test_cli_contact_law_refused_on_a_solve(tmp_path, monkeypatch):
     res = runner.invoke(app, ["summary", "c.nc", "--contact-law"])
     assert res.exit_code == 2
     assert "'c.nc' has no contact-law variables" in stderr_of(res)
+
+
+def test_cli_plot_contact_law(tmp_path, monkeypatch):
+    from roughcli.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    path, _ = _gaussian_map(tmp_path)
+    res = runner.invoke(app, ["sweep", str(path), "--areal", "--mean-pressures", "1:100:log4",
+                              "--conductivity1", "50", "--conductivity2", "50", "-o", "s.nc",
+                              "-q"])
+    assert res.exit_code == 0, stderr_of(res)
+    res = runner.invoke(app, ["plot", "s.nc", "--contact-law"])
+    assert res.exit_code == 0, stderr_of(res)
+    assert (tmp_path / "s.law.png").stat().st_size > 0
+    res = runner.invoke(app, ["solve", str(path), "--sections", "0.1", "-o", "c.nc", "-q"])
+    res = runner.invoke(app, ["plot", "c.nc", "--contact-law", "-o", "c.png"])
+    assert res.exit_code != 0 and "has no contact-law variables" in stderr_of(res)
+    assert not (tmp_path / "c.png").exists()

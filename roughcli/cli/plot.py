@@ -20,6 +20,7 @@ def plot(
     section: Annotated[float | None, typer.Option(help="y of one solved section in mm: the paper's gap and pressure figure (needs solve --fields). Without it (the default): the overview page.")] = None,
     absolute: Annotated[bool, typer.Option(help="Section figure in physical units (mm, MPa) instead of the paper's normalisation.")] = False,
     stress: Annotated[bool, typer.Option("--stress", help="With --section: the von Mises field under the section (needs solve --stress --fields).")] = False,
+    contact_law: Annotated[bool, typer.Option("--contact-law", help="A sweep file: p_c(h/sigma) with the Greenwood-Tripp and power fits, and conductance against load (default path <result stem>.law.png).")] = False,
     dpi: Annotated[float, typer.Option(help="Resolution of PNG output, dots per inch.")] = 150.0,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing figure file.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the written path.")] = False,
@@ -46,6 +47,8 @@ def plot(
     out = output if output is not None else default_plot_path(result, section)
     if stress and output is None:
         out = out.with_name(f"{out.stem}.stress{out.suffix}")
+    if contact_law and output is None:
+        out = out.with_name(f"{out.stem}.law{out.suffix}")
     guarded(debug, check_figure_path, out, overwrite)
     ds = guarded(debug, open_result, result)
     from roughcli.results.curves import is_sweep
@@ -54,6 +57,10 @@ def plot(
         fail("--section applies to solve results: a sweep file gives the curves page")
 
     def _figure():
+        if contact_law:
+            from roughcli.plots.lubrication_laws import contact_law_figure
+
+            return contact_law_figure(ds)
         if is_sweep(ds):
             from roughcli.plots.curves import curves_figure
 

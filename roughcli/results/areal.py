@@ -23,7 +23,7 @@ A file is an areal result when its global attribute ``mode`` is ``"areal"`` or i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -125,6 +125,9 @@ class ArealResult:
     scalars: dict               # AREAL_SCALARS -> value
     sections: SectionComparison | None
     attrs: dict
+    #: further scalar variables: name -> (value, {"units", "long_name", ...}) (e.g. the
+    #: conductance of roughcli.runs.lubrication)
+    extra: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -159,6 +162,8 @@ class ArealResult:
                 data_vars[name] = ((), str(value), _attrs(name))
             else:
                 data_vars[name] = ((), float(value), _attrs(name))
+        for name, (value, attrs) in self.extra.items():
+            data_vars[name] = ((), float(value), dict(attrs))
         coords = {"x": ("x", self.x, _attrs("x")), "y": ("y", self.y, _attrs("y"))}
         if self.sections is not None:
             s = self.sections

@@ -30,7 +30,7 @@ from roughcli.lubrication.laws import (
 )
 from roughcli.results.report import plain_value
 
-__all__ = ["LAW_ATTRS", "FIT_FIELDS", "add_contact_laws", "has_contact_laws", "law_rows",
+__all__ = ["conductance_attrs", "conductance_global_attrs", "LAW_ATTRS", "FIT_FIELDS", "add_contact_laws", "has_contact_laws", "law_rows",
            "LAW_COLUMNS", "law_fits", "CONDUCTANCE_UNITS"]
 
 #: Units of the conductance: areal (a conductance) and sections (per unit length).
@@ -61,7 +61,8 @@ LAW_ATTRS = {
 }
 
 
-def _conductance_attrs(areal: bool) -> dict:
+def conductance_attrs(areal: bool) -> dict:
+    """Units, long name (and for sections the reference-length caveat) of ``conductance``."""
     if areal:
         return {"units": CONDUCTANCE_UNITS[True],
                 "long_name": "thermal contact conductance C = k_h K / E* of the map, from "
@@ -136,21 +137,29 @@ def add_contact_laws(ds, *, sigma, contact_modulus: float, nominal: float,
         "p_c > 0 and contact fraction > 0; F_n(t) = (2 pi)^-1/2 int_t^inf (s - t)^n "
         "exp(-s^2/2) ds (closed form via the parabolic cylinder function); residual = RMS "
         "of ln p_c - ln p_fit (roughcli.lubrication.laws, SPEC Sec. 13)")
-    out.attrs["contact_law_h"] = ("h = mean_gap (mean final gap over the nominal "
-                                  + ("area" if areal else "section") + ", contact nodes 0), "
-                                  "sigma = Sq of the solved surface")
+    out.attrs["contact_law_h"] = (
+        "h = mean_gap (mean final gap over the nominal " + ("area" if areal else "section")
+        + ", contact nodes 0), sigma = Sq of the solved surface"
+        + ("" if areal else " (each section's own); plane strain: under displacement control "
+           "h, like g0, depends on the reference length l (SPEC Sec. 4), under load "
+           "control it does not"))
     if conductivities is not None:
         k1, k2 = conductivities
         c = conductance(ds["stiffness"].values, contact_modulus, k1, k2, areal=areal)
-        out["conductance"] = (dims, np.asarray(c, dtype=float), _conductance_attrs(areal))
-        out.attrs.update({
-            "conductivity1_W_per_m_K": float(k1), "conductivity2_W_per_m_K": float(k2),
-            "harmonic_conductivity_W_per_m_K": harmonic_conductivity(k1, k2),
-            "conductance_method": "C = k_h K / E*, k_h = 2 k1 k2 / (k1 + k2), E* = E'/2, K "
-                                  "the exact frozen-set stiffness (Barber 2003, "
-                                  "doi:10.1098/rspa.2002.1038; SPEC Sec. 13)",
-        })
+        out["conductance"] = (dims, np.asarray(c, dtype=float), conductance_attrs(areal))
+        out.attrs.update(conductance_global_attrs(k1, k2))
     return out
+
+
+def conductance_global_attrs(k1: float, k2: float) -> dict:
+    """Global attributes of a run with the conductance."""
+    return {
+        "conductivity1_W_per_m_K": float(k1), "conductivity2_W_per_m_K": float(k2),
+        "harmonic_conductivity_W_per_m_K": harmonic_conductivity(k1, k2),
+        "conductance_method": "C = k_h K / E*, k_h = 2 k1 k2 / (k1 + k2), E* = E'/2, K "
+                              "the exact frozen-set stiffness (Barber 2003, "
+                              "doi:10.1098/rspa.2002.1038; SPEC Sec. 13)",
+    }
 
 
 def has_contact_laws(ds) -> bool:

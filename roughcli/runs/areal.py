@@ -332,8 +332,11 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     comparison = SectionComparison.from_sections(sections) if sections else None
     x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
     y = np.arange(hm.ny) * hm.dy
-    return areal_result(solution, x, y, hm.dx, hm.dy, comparison,
-                        areal_attrs(prep, command_line, solution.solver))
+    result = areal_result(solution, x, y, hm.dx, hm.dy, comparison,
+                          areal_attrs(prep, command_line, solution.solver))
+    from roughcli.runs.lubrication import with_areal_conductance
+
+    return with_areal_conductance(result, op, solution, prep.base)
 
 
 # --- batches -----------------------------------------------------------------------------
