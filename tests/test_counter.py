@@ -150,7 +150,9 @@ def test_output_records_both_files_and_hashes(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--counter-shift", "0.1,0"], "of the first map after --counter-shift, not the whole "
+    (["--counter-shift", "0.1,0"], "the counter 'ring.h5' covers x = 0.1 to 0.335 mm, y = 0 "
+                                   "to 0.235 mm of the first map after --counter-shift, not "
+                                   "the whole "
                                    "first map (x = 0 to 0.235 mm, y = 0 to 0.235 mm): change "
                                    "--counter-shift (body2.shift) or crop the first map"),
     (["--counter-shift", "1,2,3"], "--counter-shift (body2.shift) = [1.0, 2.0, 3.0]: give two "
@@ -175,3 +177,18 @@ def test_shift_without_counter_refused():
 
     with pytest.raises(ParameterError, match=r"give --counter FILE \(body2.surface\) too"):
         _cfg(body2__shift=[0.0, 0.0])
+
+
+def test_counter_from_the_config_file(tmp_path, monkeypatch):
+    """`[body2] surface` and `shift` in a TOML config act like --counter/--counter-shift."""
+    from roughcli.config import build_config
+    from roughcli.runs.areal import prepare_areal, run_areal
+
+    monkeypatch.chdir(tmp_path)
+    a, b = _pair(tmp_path)
+    (tmp_path / "rr.toml").write_text('[body2]\nsurface = "ring.h5"\nshift = [0.0, 0.0]\n'
+                                      '[loading]\ng0 = -0.0004\n', encoding="utf-8")
+    from_file = run_areal(prepare_areal(a, build_config(tmp_path / "rr.toml")))
+    from_flags = run_areal(prepare_areal(a, _cfg(body2__surface=str(b), loading__g0=-0.0004)))
+    assert from_file.scalars["force"] == from_flags.scalars["force"]
+    assert from_file.attrs["counter_file"] == "ring.h5"

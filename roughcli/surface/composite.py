@@ -79,10 +79,10 @@ def _axis(n1, d1, n2, d2, shift, name, what):
 
 
 def _coverage_error(what, xs, ys, nx2, ny2, dx, dy, shape1, d1):
-    lo_x, hi_x = -xs[0] * dx, (nx2 - 1 - xs[0]) * dx
+    lo_x, hi_x = -xs[0] * dx + 0.0, (nx2 - 1 - xs[0]) * dx  # + 0.0: no "-0"
     span_y = ""
     if ny2 > 1:
-        span_y = f", y = {-ys[0] * dy:.6g} to {(ny2 - 1 - ys[0]) * dy:.6g} mm"
+        span_y = f", y = {-ys[0] * dy + 0.0:.6g} to {(ny2 - 1 - ys[0]) * dy:.6g} mm"
     first = f"x = 0 to {(shape1[1] - 1) * d1[0]:.6g} mm"
     if shape1[0] > 1:
         first += f", y = 0 to {(shape1[0] - 1) * d1[1]:.6g} mm"
