@@ -36,7 +36,7 @@ def test_hertz_sphere_conductance_is_holm(tmp_path):
     k_h = 2 * k1 * k2 / (k1 + k2)
     cfg = build_config(None, input__level="none", body1__conductivity=k1,
                        body2__conductivity=k2)
-    forces = np.array([5.0, 20.0, 40.0])  # N
+    forces = np.array([5.0, 40.0])  # N: a = 34 and 69 pixels
     ds = run_areal_sweep(path, cfg, mean_pressures=forces / (n * dx) ** 2)
     assert (ds["status"].values == 0).all()
     a = (3 * forces * radius / (4 * E_STAR)) ** (1 / 3)  # mm

@@ -192,3 +192,20 @@ def test_counter_from_the_config_file(tmp_path, monkeypatch):
     from_flags = run_areal(prepare_areal(a, _cfg(body2__surface=str(b), loading__g0=-0.0004)))
     assert from_file.scalars["force"] == from_flags.scalars["force"]
     assert from_file.attrs["counter_file"] == "ring.h5"
+
+
+def test_counter_on_another_grid_is_interpolated(tmp_path):
+    """A counter sampled at 4 um under a 5 um map: bilinear, recorded; a plane counter
+    (removed by the default plane form) leaves the first map's forces unchanged."""
+    from roughcli.runs.areal import prepare_areal, run_areal
+
+    a, _ = _pair(tmp_path)
+    y2, x2 = np.mgrid[0:70, 0:70] * 0.004
+    plane = _map(tmp_path / "plane.h5", 1e-3 * (0.5 + 0.2 * x2 - 0.1 * y2), dx=0.004)
+    prep = prepare_areal(a, _cfg(body2__surface=str(plane), body2__shift=[-0.01, -0.02],
+                                 loading__g0=-0.0004))
+    with_plane = run_areal(prep)
+    alone = run_areal(prepare_areal(a, _cfg(loading__g0=-0.0004)))
+    assert with_plane.attrs["counter_resampling"].startswith("bilinear")
+    assert with_plane.attrs["counter_shift_mm"] == "-0.01, -0.02"
+    assert with_plane.scalars["force"] == pytest.approx(alone.scalars["force"], rel=1e-9)
