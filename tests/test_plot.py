@@ -12,7 +12,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CONFIGS, STEEL_E_PRIME
+from conftest import CONFIGS, STEEL_E_PRIME, solve_to
 from conftest import SAMPLE_DATA as SAMPLE
 from typer.testing import CliRunner
 
@@ -43,13 +43,6 @@ runner = CliRunner()
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def _solve(args, out):
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none",
-                                 "--overwrite"])
-    assert result.exit_code == 0, result.output
-    return out
-
-
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     """Result files: the paper's wavy profile (N = 64), the liner at y = 0.4 mm, the wavy
@@ -57,12 +50,12 @@ def results(tmp_path_factory):
     d = tmp_path_factory.mktemp("results")
     wavy = [SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml"]
     return {
-        "wavy": _solve([*wavy, "--fields"], d / "wavy.nc"),
-        "liner": _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+        "wavy": solve_to([*wavy, "--fields"], d / "wavy.nc"),
+        "liner": solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                          "--sections", "0.2,0.4", "--solver", "clarabel", "--fields"],
                         d / "liner.contact.nc"),
-        "nofields": _solve(wavy, d / "nofields.nc"),
-        "failed": _solve([*wavy, "--fields", "--solver", "clarabel", "--max-iter", "1"],
+        "nofields": solve_to(wavy, d / "nofields.nc"),
+        "failed": solve_to([*wavy, "--fields", "--solver", "clarabel", "--max-iter", "1"],
                          d / "failed.nc"),
     }
 
@@ -136,17 +129,18 @@ def test_liner_section_uses_the_measured_normalisation(results):
     assert "y = 0.4006 mm (row 351)" in ax.get_title()
 
 
-def test_absolute_section_has_mm_and_mpa_on_twin_axes(results, tmp_path):
+def test_absolute_section_has_um_and_mpa_on_twin_axes(results, tmp_path):
     ds = open_result(results["liner"])
     fig = section_figure(ds, 0.4, absolute=True)
     gap_ax, p_ax = fig.axes
     assert gap_ax.get_xlabel() == LABELS["x_mm"]
-    assert gap_ax.get_ylabel() == LABELS["gap_mm"]
+    # the liner's gaps are under a micron: shown in µm, 1000 x the file's mm
+    assert gap_ax.get_ylabel() == "gap [µm]"
     assert p_ax.get_ylabel() == LABELS["pressure_MPa"]
     i = select_section(ds, 0.4)
     np.testing.assert_array_equal(_line(p_ax, "pressure p").get_ydata(), ds.pressure.values[i])
-    np.testing.assert_array_equal(_line(gap_ax, "initial gap g").get_ydata(),
-                                  ds.initial_gap.values[i])
+    np.testing.assert_allclose(_line(gap_ax, "initial gap g").get_ydata(),
+                               ds.initial_gap.values[i] * 1e3, rtol=1e-15)
     # zero pressure sits on zero gap: same fraction of both axes' height
     lo, hi = gap_ax.get_ylim()
     plo, phi = p_ax.get_ylim()

@@ -13,8 +13,7 @@ import math
 
 import numpy as np
 import pytest
-import xarray as xr
-from conftest import STEEL_E_PRIME, write_csv
+from conftest import STEEL_E_PRIME, solve, write_csv
 from typer.testing import CliRunner
 
 import roughcli.cli.plot  # noqa: F401  (registers `plot`)
@@ -37,13 +36,6 @@ def mcewen_axis_maxima(nu=NU):
     vm = np.sqrt(0.5 * ((sx - sy) ** 2 + (sy - sz) ** 2 + (sz - sx) ** 2))
     tau = np.abs(sx - sz) / 2
     return vm.max(), s[vm.argmax()], tau.max(), s[tau.argmax()]
-
-
-def solve(args, tmp_path, name="out.nc"):
-    out = tmp_path / name
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return xr.open_dataset(out, engine="h5netcdf")
 
 
 @pytest.fixture
@@ -112,3 +104,14 @@ def test_failed_sections_have_nan_maxima(tmp_path):
     assert ds.status.values[1] != 0
     assert np.isnan(ds.max_von_mises.values[1]) and np.isnan(ds.max_shear_depth.values[1])
     assert np.isfinite(ds.max_von_mises.values[[0, 2]]).all()
+
+
+def test_default_grid_is_graded_to_the_contact(flat_profile, tmp_path):
+    ds = solve([flat_profile, *HERTZ_ARGS, "--stress", "--stress-points", 60, "--fields"],
+               tmp_path)
+    h = float(ds.x[1] - ds.x[0])
+    half = int((ds.pressure.values[0] > 0).sum()) * h / 2  # one patch: its cells x h / 2
+    z = ds.depth.values
+    np.testing.assert_allclose(z, np.geomspace(0.05 * half, 3 * half, 60), rtol=1e-12)
+    assert ds.attrs["stress_grid_depth_mm"] == pytest.approx(3 * half, rel=1e-12)
+    assert ds.attrs["stress_depth_mm"].startswith("auto: geometric")
