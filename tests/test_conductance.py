@@ -118,3 +118,16 @@ def test_solve_areal_conductance_is_holm(tmp_path, monkeypatch):
         assert float(ds["conductance"]) == pytest.approx(2 * 50.0 * a * 1e-3, rel=0.01)
         assert ds["conductance"].attrs["units"] == "W K-1"
         assert ds.attrs["conductivity2_W_per_m_K"] == 50.0
+
+
+def test_solve_sections_refuse_conductivities(tmp_path, monkeypatch):
+    from roughcli.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    path = sphere_map(tmp_path / "ball.h5", 16, 0.01, 5.0)
+    res = runner.invoke(app, ["solve", str(path), "--sections", "0.05", "--conductivity1", "50",
+                              "--conductivity2", "50", "-o", "c.nc"])
+    assert res.exit_code == 2
+    assert ("the contact conductance needs the exact stiffness, which `sweep` (per section "
+            "and step) and `solve --areal` compute") in " ".join(stderr_of(res).split())
+    assert not (tmp_path / "c.nc").exists()

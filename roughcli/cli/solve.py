@@ -198,6 +198,10 @@ def solve(
         fail("give only one of --sections, --every and --all-sections")
 
     cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
+    if not areal and cfg["body1.conductivity"] is not None:
+        fail("the contact conductance needs the exact stiffness, which `sweep` (per section "
+             "and step) and `solve --areal` compute: use one of them, or drop "
+             "--conductivity1/--conductivity2 (body1/body2.conductivity)")
     from roughcli.config import plausibility_warnings
 
     for message in plausibility_warnings(cfg):
