@@ -19,7 +19,7 @@ from conftest import CONFIGS, SAMPLE_DATA, small_heights_um, stderr_of, unwrap, 
 
 def _table_lines(text: str) -> list[str]:
     """The body lines (│ ... │) of the first table in ``text``."""
-    first = text.split("distribution over all")[0]
+    first = text.split("distribution over all")[0].split("asperity contact laws")[0]
     return [ln for ln in first.splitlines() if ln.startswith("│")]
 
 

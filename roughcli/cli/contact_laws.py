@@ -9,7 +9,6 @@ both on stderr. The fits table is also printed under every sweep summary.
 from __future__ import annotations
 
 import json
-import math
 import sys
 
 from roughcli.cli._app import fail
@@ -20,32 +19,29 @@ NO_LAWS = ("has no contact-law variables: make it with `roughcontact sweep` (sec
            "--areal) of this version")
 
 
-def _fmt(v, spec):
-    return "nan" if v is None or (isinstance(v, float) and not math.isfinite(v)) else spec.format(v)
+def fits_table(ds, *, all_rows: bool = False, width: int | None = None):
+    """The Greenwood-Tripp and power fits (per map or per section) as terminal tables.
 
-
-def fits_table(ds):
-    """A rich table of the Greenwood-Tripp and power fits (per map or per section)."""
-    from rich.markup import escape
-    from rich.table import Table
-
+    Built like every table (:func:`roughcli.cli._tables.build_tables`): condensed above
+    50 sections, sigma in mm, um or nm, plain text.
+    """
+    from roughcli.cli._tables import Col, build_tables
     from roughcli.results.contact_laws import law_fits
 
-    table = Table(title="asperity contact laws: p_c = K E* F_5/2(h/sigma) and "
-                        "p_c = A (Omega - h/sigma)^z (log least squares)", title_justify="left")
-    cols = [("y\n[mm]", "y", "{:.4f}"), ("sigma\n[mm]", "sigma", "{:.4g}"),
-            ("GT K\n[1]", "gt_k", "{:.5g}"), ("GT resid.\n[ln]", "gt_residual", "{:.3g}"),
-            ("A\n[MPa]", "power_a", "{:.5g}"), ("Omega\n[1]", "power_omega", "{:.5g}"),
-            ("z\n[1]", "power_z", "{:.5g}"), ("pow. resid.\n[ln]", "power_residual", "{:.3g}"),
-            ("steps", "law_points", "{:d}"), ("h/sigma from", "law_h_over_sigma_min", "{:.4g}"),
-            ("to", "law_h_over_sigma_max", "{:.4g}")]
+    cols = [Col("y", "y", "{:.4f}", "mm", 0), Col("sigma", "sigma", "{:.4g}", "length", 1),
+            Col("GT K", "gt_k", "{:.5g}", "1", 0),
+            Col("GT resid.", "gt_residual", "{:.3g}", "ln", 2),
+            Col("A", "power_a", "{:.5g}", "MPa", 0), Col("Omega", "power_omega", "{:.5g}", "1", 0),
+            Col("z", "power_z", "{:.5g}", "1", 0),
+            Col("pow. resid.", "power_residual", "{:.3g}", "ln", 2),
+            Col("steps", "law_points", "{:.0f}", "", 3),
+            Col("h/sigma from", "law_h_over_sigma_min", "{:.4g}", "1", 3),
+            Col("to", "law_h_over_sigma_max", "{:.4g}", "1", 3)]
     fits = law_fits(ds)
-    cols = [c for c in cols if c[1] in fits[0]]
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="right")
-    for f in fits:
-        table.add_row(*(escape(_fmt(f.get(k), spec)) for _, k, spec in cols))
-    return table
+    cols = [c for c in cols if c.key in fits[0]]
+    return build_tables("asperity contact laws: p_c = K E* F_5/2(h/sigma) and "
+                        "p_c = A (Omega - h/sigma)^z (log least squares)", cols, fits,
+                        all_rows=all_rows, width=width, what="sections")
 
 
 def print_contact_law(ds, fmt: str, console, name: str) -> None:
@@ -64,15 +60,12 @@ def print_contact_law(ds, fmt: str, console, name: str) -> None:
         sys.stdout.write(json.dumps({"units": units, "steps": rows, "fits": law_fits(ds)},
                                     indent=2, default=str) + "\n")
         return
-    from rich.markup import escape
-    from rich.table import Table
+    from roughcli.cli._tables import Col, build_tables
 
-    table = Table(title=f"{name}: contact law per step", title_justify="left")
-    cols = [c for c in LAW_COLUMNS if c in ds.variables]
-    for c in cols:
-        table.add_column(escape(f"{c}\n[{ds[c].attrs.get('units', '1')}]"), justify="right")
-    for r in rows:
-        table.add_row(*(escape(_fmt(r[c], "{:.6g}") if not isinstance(r[c], int) else str(r[c]))
-                        for c in cols))
-    console.print(table)
-    console.print(fits_table(ds))
+    cols = [Col(c, c, "{:.6g}", ds[c].attrs.get("units", "1"), 0)
+            for c in LAW_COLUMNS if c in ds.variables]
+    for table in build_tables(f"{name}: contact law per step", cols, rows, width=console.width,
+                              what="steps"):
+        console.print(table)
+    for table in fits_table(ds, width=console.width):
+        console.print(table)

@@ -311,7 +311,8 @@ def print_curves(ds, fmt, console, written=None, *, all_rows: bool = False):
     if has_contact_laws(ds):
         from roughcli.cli.contact_laws import fits_table
 
-        console.print(fits_table(ds))
+        for table in fits_table(ds, all_rows=all_rows, width=console.width):
+            console.print(table)
     if written is not None:
         console.print(f"wrote {written}", markup=False)
 
