@@ -99,7 +99,8 @@ def batch(
     load: LoadOpt = None,
     mean_pressure: MeanPressureOpt = None,
     loads: Annotated[str | None, typer.Option(help="Sweep every section over these loads in N/mm, as `sweep --loads` (1,2,5 or 1:100:log12): dimensions (file, section, step) (default: no sweep).", show_default=False)] = None,
-    approaches: Annotated[str | None, typer.Option(help="Sweep every section over these rigid approaches g0 in mm, as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
+    approaches: Annotated[str | None, typer.Option(help="Sweep every section (with --areal: every map) over these rigid approaches g0 in mm, as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
+    mean_pressures: Annotated[str | None, typer.Option(help="With --areal: sweep every map over these mean pressures in MPa, as `sweep --areal --mean-pressures` (1,5,10 or 1:100:log12): dimensions (file, step) (default: no sweep).", show_default=False)] = None,
     reference_length: ReferenceLengthOpt = None,
     boundary: BoundaryOpt = None,
     modulus1: Modulus1Opt = None,
@@ -148,33 +149,39 @@ def batch(
     signal.signal(signal.SIGTERM, _on_sigterm)
     if areal:
         from roughcli.cli.areal import LOAD_WITH_AREAL
+        from roughcli.cli.sweep import LOADS_WITH_AREAL
 
         if load is not None:
             fail(LOAD_WITH_AREAL)
-        if resume or dask is not None:
-            fail("batch --areal runs on the local pool only: drop --resume and --dask")
+        if loads is not None:
+            fail(LOADS_WITH_AREAL)
         if sections is not None or every is not None or all_sections:
             fail("batch --areal does not compare sections: drop --sections/--every/--all-sections "
                  "(solve --areal --sections does, one file at a time)")
     elif radius_y1 is not None or radius_y2 is not None:
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
+    elif mean_pressures is not None:
+        fail("--mean-pressures is the areal sweep's loading: add --areal, or give --loads "
+             "(N/mm) for sections")
     given = [f for f, v in (("--g0 (mm)", g0), ("--load (N/mm)", load),
                             ("--mean-pressure (MPa)", mean_pressure)) if v is not None]
     if len(given) > 1:
         fail(f"give only one of {' and '.join(given)}")
     sweep_steps = {}
-    if loads is not None or approaches is not None:
+    if loads is not None or approaches is not None or mean_pressures is not None:
         from roughcli.cli.sweep import parse_steps
 
-        if sum(v is not None for v in (g0, load, mean_pressure, loads, approaches)) > 1:
-            fail("give only one of --g0, --load, --mean-pressure, --loads and --approaches")
-        if areal:
-            fail("batch --areal does not sweep yet: drop --loads/--approaches, or --areal")
+        if sum(v is not None for v in (g0, load, mean_pressure, loads, approaches,
+                                       mean_pressures)) > 1:
+            fail("give only one of --g0, --load, --mean-pressure, --loads, --mean-pressures "
+                 "and --approaches")
         if fields:
             fail("a sweep writes curves, not fields: drop --fields")
-        option, text = ("--loads", loads) if loads is not None else ("--approaches", approaches)
+        option, text = (("--loads", loads) if loads is not None
+                        else ("--mean-pressures", mean_pressures) if mean_pressures is not None
+                        else ("--approaches", approaches))
         try:
-            sweep_steps = {option[2:]: parse_steps(text, option)}
+            sweep_steps = {option[2:].replace("-", "_"): parse_steps(text, option)}
         except typer.BadParameter as exc:
             fail(str(exc))
     if sum([sections is not None, every is not None, all_sections]) > 1:
@@ -211,10 +218,10 @@ def batch(
                   command_line=command_line, **sweep_steps)
     compress_out = bool(cfg["output.compress"])
     if areal:
-        from roughcli.runs.areal import run_areal_batch
+        from roughcli.runs.batch_areal import run_areal_batch
 
         run_batch_ = run_areal_batch
-        kwargs = dict(workers=workers or 1, command_line=command_line)
+        kwargs["workers"] = workers or 1  # a whole map per process: one unless asked
     else:
         run_batch_ = run_batch
     try:
@@ -238,6 +245,9 @@ def batch(
         fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
              f"run the same command with --resume to do the rest", code)
 
+    if areal and "step" in ds.sizes:
+        _areal_sweep_report(ds, console, written, quiet=quiet, strict=strict)
+        return
     if areal:
         from roughcli.cli.areal import areal_batch_report
 
@@ -268,6 +278,50 @@ def batch(
                       markup=False, soft_wrap=True)
     report_internal_errors(console, _internal_errors(ds, set(str(p) for p in paths)), debug)
     if strict and (bad_files or bad_sections):
+        raise typer.Exit(EXIT_FAILED_SECTIONS)
+
+
+def _areal_sweep_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
+    """``batch --areal --mean-pressures/--approaches``: one row per file, its warnings."""
+    import numpy as np
+    from rich.markup import escape
+    from rich.table import Table
+
+    from roughcli.solvers import SUCCESS_STATUSES
+
+    ok = np.array([str(s) == "ok" for s in ds["file_status"].values])
+    failed = np.isin(ds["status"].values, list(SUCCESS_STATUSES), invert=True) & ok[:, None]
+    if not quiet:
+        table = Table(title=f"{ds.sizes['file']} maps, areal sweep of {ds.sizes['step']} steps, "
+                            f"{ds.attrs.get('control', '?')} control", title_justify="left")
+        for head in ("file", "failed steps", "force\n[N]", "contact\n[%]", "kappa", "status"):
+            table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
+        for i, name in enumerate(ds["file"].values[:_TABLE_ROWS]):
+            if not ok[i]:
+                table.add_row(escape(str(name)), "-", "-", "-", "-",
+                              escape(str(ds["file_error"].values[i])))
+                continue
+            force, frac = ds["force"].values[i], ds["contact_fraction"].values[i]
+            fin = np.isfinite(force)
+            table.add_row(escape(str(name)), str(int(failed[i].sum())),
+                          f"{force[fin].min():.4g} to {force[fin].max():.4g}" if fin.any() else "nan",
+                          f"{100 * np.nanmax(frac):.3g} max" if fin.any() else "nan",
+                          f"{float(ds['kappa'].values[i]):.4g}",
+                          "ok" if not failed[i].any() else "some steps failed")
+        if ds.sizes["file"] > _TABLE_ROWS:
+            table.add_row(f"... and {ds.sizes['file'] - _TABLE_ROWS} more", "", "", "", "", "")
+        console.print(table)
+        console.print(f"wrote {written}", markup=False)
+    bad = [(str(n), str(e)) for n, e, good in zip(ds["file"].values, ds["file_error"].values, ok,
+                                                  strict=True) if not good]
+    if bad:
+        console.print(f"roughcontact: warning: {len(bad)} of {ds.sizes['file']} files could not "
+                      f"be read or solved: " + ", ".join(f"{n} ({e})" for n, e in bad[:5]),
+                      markup=False, soft_wrap=True)
+    if failed.any():
+        console.print(f"roughcontact: warning: {int(failed.sum())} steps failed (see status and "
+                      f"status_message in {written})", markup=False)
+    if strict and (bad or failed.any()):
         raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from roughcli.config import RunConfig
-from roughcli.errors import InputFileError, ParameterError, RoughContactError
+from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughContactError
 from roughcli.runs.batch_dataset import (
     FileRecord,
     batch_history,
@@ -47,10 +47,10 @@ from roughcli.runs.batch_dataset import (
     config_json,
     load_batch,
 )
-from roughcli.runs.executors import DaskExecutor, make_executor, require_dask
+from roughcli.runs.executors import executor_target, get_executor, require_dask
 from roughcli.runs.inputs import expand_inputs
 
-__all__ = ["DEFAULT_SECTION_CHUNK", "expand_inputs", "run_batch", "load_batch",
+__all__ = ["DEFAULT_SECTION_CHUNK", "expand_inputs", "run_batch", "load_batch", "require_dask",
            "combine_records", "FileRecord"]
 
 # Sections per task: a file with more sections is split into chunks of this many.
@@ -236,14 +236,7 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ParameterError(f"--workers = {workers} must be at least 1")
-    if executor == "dask-local":
-        dask_target = "local"
-    elif executor in ("local", None):
-        dask_target = None
-    else:
-        dask_target = executor
-    if dask_target is not None and isinstance(dask_target, str):
-        require_dask()  # before any work: the message, not an ImportError half-way
+    kind, dask_target = executor_target(executor)
     command_line = command_line if command_line is not None else "roughcontact batch"
     previous = None
     if resume_from is not None:
@@ -253,6 +246,9 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
         else:
             previous, where = resume_from, "the previous results"
         if previous is not None:
+            if previous.attrs.get("mode") == "areal":
+                raise ConfigError(f"--resume: {where} is an areal batch (batch --areal): "
+                                  f"resume it with --areal, or write to a new -o file")
             check_same_config(previous, cfg, where)
 
     sha_of = _try_sha
@@ -273,10 +269,10 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
         if skip:
             finish(i, FileRecord(name, "", "skipped"))
     todo = [i for i, (_, skip) in enumerate(plan) if not skip]
-    if dask_target is None:
-        backend = make_executor("local", max(1, min(workers, len(todo)))) if todo else None
+    if kind == "local":
+        backend = get_executor("local", workers, tasks=len(todo)) if todo else None
     else:
-        backend = DaskExecutor(dask_target, workers)
+        backend = get_executor("dask", workers, dask=dask_target)
 
     pending = {}  # future -> (file index, "first"|"more", chunk number)
     partial: dict[int, dict] = {}  # file index -> {"record", "chunks": {n: sections}, "left"}

@@ -128,7 +128,7 @@ def _fill(dtype):
     return ""
 
 
-def _same(a, b) -> bool:
+def same_value(a, b) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return np.array_equal(np.asarray(a), np.asarray(b))
     if isinstance(a, (float, np.floating)) and isinstance(b, (float, np.floating)):
@@ -141,7 +141,7 @@ def _same(a, b) -> bool:
 _UNIT_SUFFIXES = (("_N_per_mm", "N/mm"), ("_MPa", "MPa"), ("_Pa", "Pa"), ("_mm", "mm"))
 
 
-def _attr_variable(key, values):
+def attr_variable(key, values):
     """A run attribute that differs between files, as a per-file variable."""
     present = [v for v in values if v is not None]
     numeric = all(isinstance(v, (int, float, np.integer, np.floating))
@@ -206,12 +206,12 @@ def _stack(names, parts, history, config_json):
     common, varying = {}, []
     for k in keys:
         first = readable[0].get(k)
-        if all(k in a for a in readable) and all(_same(first, a[k]) for a in readable):
+        if all(k in a for a in readable) and all(same_value(first, a[k]) for a in readable):
             common[k] = first
         else:
             varying.append(k)
     for k in varying:
-        data, attrs = _attr_variable(k, [None if a is None else a.get(k) for a in per_file_attrs])
+        data, attrs = attr_variable(k, [None if a is None else a.get(k) for a in per_file_attrs])
         target = k if k not in data_vars and k not in coords else f"attr_{k}"
         data_vars[target] = xr.Variable("file", data, attrs)
     glob_attrs = {

@@ -14,7 +14,7 @@ import signal
 from roughcli.errors import MissingDependencyError, ParameterError
 
 __all__ = ["DASK_MISSING_MESSAGE", "InlineExecutor", "PoolExecutor", "DaskExecutor",
-           "require_dask", "make_executor", "held_signals", "worker_signals", "dask_setup"]
+           "require_dask", "make_executor", "get_executor", "executor_target", "held_signals", "worker_signals", "dask_setup"]
 
 
 @contextlib.contextmanager
@@ -239,3 +239,42 @@ def make_executor(executor, workers: int):
     if executor == "local" or executor is None:
         return InlineExecutor() if workers == 1 else PoolExecutor(workers)
     return DaskExecutor(executor, workers)
+
+
+def get_executor(kind: str, workers: int, *, dask=None, tasks: int | None = None):
+    """The one executor factory of the batches (sections and areal maps).
+
+    Parameters
+    ----------
+    kind : "local" or "dask"
+        ``"local"``: this process (``workers == 1``) or a spawned process pool;
+        ``"dask"``: a Dask cluster named by ``dask``.
+    workers : int
+        Local processes, or the workers of ``dask="local"`` (a LocalCluster).
+    dask : "local", a scheduler address (``tcp://host:8786``) or a distributed.Client
+        Only with ``kind="dask"``.
+    tasks : int, optional
+        Number of tasks the local pool will get: it never starts more processes.
+    """
+    if kind == "local":
+        if dask is not None:
+            raise ParameterError("a local executor takes no `dask` target")
+        n = max(1, min(int(workers), tasks)) if tasks is not None else max(1, int(workers))
+        return InlineExecutor() if n == 1 else PoolExecutor(n)
+    if kind != "dask" or dask is None:
+        raise ParameterError(f"executor kind {kind!r}: use 'local', or 'dask' with a target")
+    return DaskExecutor(dask, workers)
+
+
+def executor_target(executor):
+    """``run_batch``'s ``executor=`` -> (kind, dask target) for :func:`get_executor`.
+
+    ``"local"``/None: the local pool; ``"dask-local"``: a LocalCluster; anything else (an
+    address or a Client): that cluster. Checks that dask is installed before any work.
+    """
+    if executor in ("local", None):
+        return "local", None
+    target = "local" if executor == "dask-local" else executor
+    if isinstance(target, str):
+        require_dask()  # before any work: the message, not an ImportError half-way
+    return "dask", target

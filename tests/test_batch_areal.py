@@ -1,0 +1,338 @@
+"""roughcontact batch --areal: one whole-map solve or areal sweep per file, resume, Dask.
+
+The expected values are each file's single run (``solve --areal`` / ``sweep --areal``
+through :func:`run_areal` / :func:`run_areal_sweep`: one file, no batch, no pool) and a
+fresh, uninterrupted batch for ``--resume``; bit-for-bit, only ``solve_time`` differs.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+from conftest import noise_maps, stderr_of
+from typer.testing import CliRunner
+
+import roughcli.cli.batch  # noqa: F401  (registers `batch`)
+from roughcli.cli import app
+from roughcli.config import build_config
+from roughcli.errors import ConfigError
+from roughcli.io.output import write_netcdf
+from roughcli.runs.areal import prepare_areal, run_areal
+from roughcli.runs.areal_sweep import run_areal_sweep
+from roughcli.runs.batch import load_batch, run_batch
+from roughcli.runs.batch_areal import run_areal_batch
+from roughcli.runs.pipeline import file_sha256
+
+runner = CliRunner()
+SHAPES = [(64, 64), (48, 64), (64, 48)]  # white noise, Sq 0.45 um, dx = dy = 2 um
+PRESSURES = [1.0, 5.0, 20.0]  # MPa
+PBAR = 5.0  # MPa
+
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    return noise_maps(tmp_path_factory.mktemp("areal_maps"), SHAPES, seed=323)
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return build_config(None)
+
+
+@pytest.fixture(scope="module")
+def cfg_p(cfg):
+    return cfg.with_values(loading__mean_pressure=PBAR, loading__g0=None)
+
+
+@pytest.fixture(scope="module")
+def swept(maps, cfg):
+    return run_areal_batch(maps, cfg, workers=1, mean_pressures=PRESSURES)
+
+
+@pytest.fixture(scope="module")
+def solved(maps, cfg_p):
+    return run_areal_batch(maps, cfg_p, workers=1)
+
+
+def _values(ds):
+    return {k: ds[k].values for k in ds.variables if k != "solve_time"}
+
+
+def _assert_same(a, b):
+    a, b = _values(a), _values(b)
+    assert a.keys() == b.keys()
+    for name in a:
+        if a[name].dtype.kind in "fciu":
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        else:
+            assert [str(v) for v in a[name].ravel()] == [str(v) for v in b[name].ravel()], name
+
+
+# --- identical to the single runs ----------------------------------------------------------
+
+
+def test_batch_equals_solve_areal_of_each_file(solved, maps, cfg_p):
+    ds = solved
+    assert dict(ds.sizes) == {"file": 3}
+    assert list(ds["ny"].values) == [64, 48, 64] and list(ds["nx"].values) == [64, 64, 48]
+    for i, path in enumerate(maps):
+        one = run_areal(prepare_areal(path, cfg_p)).to_dataset()
+        for name, var in one.data_vars.items():
+            if var.dims or name == "solve_time":
+                continue  # fields stay out of a batch
+            if var.dtype.kind in "fiu":
+                np.testing.assert_array_equal(ds[name].values[i], var.values, err_msg=name)
+            else:
+                assert str(ds[name].values[i]) == str(var.values), name
+        assert ds["input_sha256"].values[i] == file_sha256(path)
+        assert int(ds["status"].values[i]) == 0
+    # the force is the mean pressure times each map's own area (dx = dy = 0.002 mm)
+    np.testing.assert_allclose(ds["force"].values,
+                               [PBAR * ny * nx * 0.002**2 for ny, nx in SHAPES], rtol=1e-9)
+    assert ds.attrs["mode"] == "areal" and ds.attrs["control"] == "load"
+
+
+def test_sweep_batch_equals_sweep_areal_of_each_file(swept, maps, cfg):
+    ds = swept
+    assert ds["force"].dims == ("file", "step") and ds["kappa"].dims == ("file",)
+    np.testing.assert_array_equal(ds["target_mean_pressure"].values, PRESSURES)
+    assert ds["target_mean_pressure"].dims == ("step",)
+    for i, path in enumerate(maps):
+        one = run_areal_sweep(path, cfg, mean_pressures=PRESSURES)
+        assert (one["status"].values == 0).all()  # every step converged: a real comparison
+        for name, var in one.data_vars.items():
+            if name == "solve_time":
+                continue
+            got = ds[name].values[i]
+            if var.dtype.kind in "fiu":
+                np.testing.assert_array_equal(got, var.values, err_msg=name)
+            else:
+                assert [str(v) for v in np.ravel(got)] == [str(v) for v in np.ravel(var.values)]
+        assert ds["input_sha256"].values[i] == file_sha256(path)
+    assert ds.attrs["sweep_control"] == "load"
+    assert '"sweep.mean_pressures": [1.0, 5.0, 20.0]' in ds.attrs["batch_config"]
+
+
+def test_sweep_batch_on_a_pool_is_the_same(swept, maps, cfg):
+    _assert_same(run_areal_batch(maps, cfg, workers=2, mean_pressures=PRESSURES), swept)
+
+
+def test_approach_sweep_batch_equals_each_file(maps, cfg):
+    g0s = [0.0012, 0.0011]
+    ds = run_areal_batch(maps[:2], cfg, approaches=g0s)
+    assert ds["approach"].dims == ("step",)
+    for i, path in enumerate(maps[:2]):
+        one = run_areal_sweep(path, cfg, approaches=g0s)
+        np.testing.assert_array_equal(ds["force"].values[i], one["force"].values)
+        np.testing.assert_array_equal(ds["stiffness"].values[i], one["stiffness"].values)
+
+
+def test_unreadable_file_is_recorded_and_the_batch_goes_on(maps, cfg_p, tmp_path):
+    bad = tmp_path / "broken.h5"
+    bad.write_bytes(b"this is not an HDF5 file")
+    ds = run_areal_batch([maps[0], bad, tmp_path / "absent.h5"], cfg_p)
+    assert list(ds["file_status"].values) == ["ok", "error", "error"]
+    assert "not an HDF5 file" in ds["file_error"].values[1]
+    assert ds["input_sha256"].values[1] == file_sha256(bad)
+    assert list(ds["status"].values) == [0, -1, -1] and np.isnan(ds["force"].values[1:]).all()
+
+
+# --- resume --------------------------------------------------------------------------------
+
+
+def _stop_after_first(i, n, rec):
+    if i == 1:
+        raise KeyboardInterrupt
+
+
+def test_interrupted_sweep_batch_resumes_to_the_fresh_result(swept, maps, cfg, tmp_path):
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_areal_batch(maps, cfg, workers=1, mean_pressures=PRESSURES,
+                        on_file_done=_stop_after_first)
+    out = tmp_path / "partial.nc"
+    write_netcdf(info.value.partial_dataset, out, overwrite=False)
+    assert list(load_batch(out)["file"].values) == [str(maps[0])]
+    statuses = []
+    resumed = run_areal_batch(maps, cfg, workers=1, mean_pressures=PRESSURES, resume_from=out,
+                              on_file_done=lambda i, n, rec: statuses.append(rec.status))
+    assert statuses[0] == "skipped" and statuses[1:] == ["ok", "ok"]
+    write_netcdf(resumed, out, overwrite=True)
+    back = load_batch(out)
+    fresh = tmp_path / "fresh.nc"
+    write_netcdf(swept, fresh, overwrite=False)
+    _assert_same(back, load_batch(fresh))
+    assert back.attrs["history"].count("roughcontact batch --areal") == 2
+
+
+def test_interrupted_solve_batch_resumes_and_redoes_a_changed_file(solved, maps, cfg_p,
+                                                                  tmp_path):
+    copies = []
+    for p in maps:
+        copies.append(tmp_path / p.name)
+        shutil.copy(p, copies[-1])
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_areal_batch(copies, cfg_p, on_file_done=_stop_after_first)
+    out = tmp_path / "r.nc"
+    write_netcdf(info.value.partial_dataset, out, overwrite=False)
+    resumed = run_areal_batch(copies, cfg_p, resume_from=out)
+    np.testing.assert_array_equal(resumed["force"].values, solved["force"].values)
+    np.testing.assert_array_equal(resumed["g0"].values, solved["g0"].values)
+    shutil.copy(maps[1], copies[0])  # the first file changes: solved again, in place
+    write_netcdf(resumed, out, overwrite=True)
+    again = run_areal_batch(copies, cfg_p, resume_from=out)
+    assert list(again["file"].values) == [str(p) for p in copies]
+    assert again["g0"].values[0] == solved["g0"].values[1]
+    assert again["input_sha256"].values[0] == file_sha256(maps[1])
+
+
+def test_resume_with_other_steps_or_a_section_batch_is_refused(swept, maps, cfg, tmp_path):
+    out = tmp_path / "s.nc"
+    write_netcdf(swept, out, overwrite=False)
+    with pytest.raises(ConfigError, match=r"sweep\.mean_pressures = \[1\.0, 5\.0, 20\.0\] "
+                                          r"there, \[1\.0, 5\.0\] now"):
+        run_areal_batch(maps, cfg, mean_pressures=[1.0, 5.0], resume_from=out)
+    with pytest.raises(ConfigError, match=r"is an areal batch \(batch --areal\): resume it "
+                                          r"with --areal"):
+        run_batch(maps, cfg.with_values(sections__every=16), workers=1, resume_from=out)
+    sections = tmp_path / "sections.nc"
+    write_netcdf(run_batch(maps[:1], cfg.with_values(sections__every=32), workers=1),
+                 sections, overwrite=False)
+    with pytest.raises(ConfigError, match=r"is a section batch, not an areal one"):
+        run_areal_batch(maps, cfg, mean_pressures=PRESSURES, resume_from=sections)
+
+
+# --- Dask ------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow  # starts a LocalCluster of two processes: ~20 s on the loaded 2-core machine
+def test_dask_local_cluster_gives_the_same_sweeps(swept, maps, cfg):
+    pytest.importorskip("distributed")
+    ds = run_areal_batch(maps, cfg, executor="dask-local", workers=2,
+                         mean_pressures=PRESSURES)
+    _assert_same(ds, swept)
+
+
+def test_dask_address_gives_the_same_solves(solved, maps, cfg_p):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        ds = run_areal_batch(maps, cfg_p, executor=cluster.scheduler_address)
+    _assert_same(ds, solved)
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path):
+    """docs/batch.md's recipe: `dask scheduler` + `dask worker` on loopback, `--dask tcp://...`."""
+    pytest.importorskip("distributed")
+    dask_cli = shutil.which("dask", path=os.path.dirname(sys.executable))
+    if dask_cli is None:
+        pytest.skip("the `dask` command is not installed next to this Python")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.getcwd(), os.environ.get("PYTHONPATH", "")])}
+    procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, env=env)]
+    try:
+        procs.append(subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      env=env))
+        import distributed
+
+        deadline = time.monotonic() + 60
+        with distributed.Client(address, timeout="30s") as client:
+            while len(client.scheduler_info()["workers"]) < 2:
+                assert time.monotonic() < deadline, "the dask workers did not start"
+                time.sleep(0.2)
+        out = tmp_path / "cluster.nc"
+        r = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressures",
+                                "1,5,20", "--dask", address, "-o", str(out), "-q"])
+        assert r.exit_code == 0, r.output
+        ds = load_batch(out)
+        fresh = tmp_path / "fresh.nc"
+        write_netcdf(swept, fresh, overwrite=False)
+        fresh_ds = load_batch(fresh)
+        for k in ("history", "per_file_attributes"):
+            ds.attrs.pop(k), fresh_ds.attrs.pop(k)
+        _assert_same(ds, fresh_ds)
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            p.wait(30)
+
+
+# --- the CLI -----------------------------------------------------------------------------------
+
+
+def test_cli_sweep_batch_interrupt_then_resume(swept, maps, tmp_path, monkeypatch):
+    import roughcli.runs.batch_areal as module
+
+    real = module.run_areal_batch
+
+    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
+        def hook(i, n, rec):
+            on_file_done(i, n, rec)
+            if i == 1:
+                raise KeyboardInterrupt
+
+        return real(paths, cfg, on_file_done=hook, **kwargs)
+
+    out = tmp_path / "r.nc"
+    args = ["batch", "--areal", *map(str, maps), "--mean-pressures", "1,5,20", "-o", str(out)]
+    monkeypatch.setattr(module, "run_areal_batch", interrupted)
+    r = runner.invoke(app, [*args, "-q"])
+    assert r.exit_code == 130, r.output
+    assert "interrupted after 1 of 3 files" in r.output and "--resume" in r.output
+    assert list(load_batch(out)["file"].values) == [str(maps[0])]
+    monkeypatch.setattr(module, "run_areal_batch", real)
+    r = runner.invoke(app, [*args, "--resume"])
+    assert r.exit_code == 0, r.output
+    assert "3 maps, areal sweep of 3 steps, load control" in r.output
+    ds = load_batch(out)
+    np.testing.assert_array_equal(ds["force"].values, swept["force"].values)
+    np.testing.assert_array_equal(ds["kappa"].values, swept["kappa"].values)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--loads", "1,2"], "--loads are section loads in N/mm: with --areal give --mean-pressures"),
+    (["--mean-pressures", "1,2", "--mean-pressure", "3"], "give only one of"),
+    (["--mean-pressures", "1:10:log1"], "N >= 2"),
+    (["--mean-pressures", "1,2", "--fields"], "a sweep writes curves, not fields"),
+])
+def test_cli_areal_sweep_batch_bad_options(maps, tmp_path, extra, message):
+    out = tmp_path / "bad.nc"
+    r = runner.invoke(app, ["batch", "--areal", str(maps[0]), "-o", str(out), *extra])
+    assert r.exit_code == 2, r.output
+    assert message in stderr_of(r).replace("\n", " ")
+    assert not out.exists()
+
+
+def test_cli_mean_pressures_needs_areal(maps, tmp_path):
+    r = runner.invoke(app, ["batch", str(maps[0]), "-o", str(tmp_path / "x.nc"),
+                            "--mean-pressures", "1,2"])
+    assert r.exit_code == 2
+    assert "--mean-pressures is the areal sweep's loading: add --areal" in stderr_of(r)
+
+
+def test_batch_dataset_roundtrip_is_the_same_as_the_fresh_one(solved, tmp_path):
+    out = tmp_path / "s.nc"
+    write_netcdf(solved, out, overwrite=False)
+    back = load_batch(out)
+    xr.testing.assert_equal(back.drop_vars("solve_time"),
+                            solved.drop_vars("solve_time").load())
