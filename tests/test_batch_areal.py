@@ -336,3 +336,20 @@ def test_batch_dataset_roundtrip_is_the_same_as_the_fresh_one(solved, tmp_path):
     back = load_batch(out)
     xr.testing.assert_equal(back.drop_vars("solve_time"),
                             solved.drop_vars("solve_time").load())
+
+
+def test_cli_summary_of_an_areal_sweep_batch_lists_every_file_and_step(swept, maps, tmp_path):
+    import csv
+    import io
+
+    out = tmp_path / "s.nc"
+    write_netcdf(swept, out, overwrite=False)
+    r = runner.invoke(app, ["summary", str(out), "--format", "csv"])
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    assert [(row["file"], int(row["step"])) for row in rows] == [
+        (str(p), j) for p in maps for j in range(len(PRESSURES))]
+    assert [float(row["force"]) for row in rows] == list(swept["force"].values.ravel())
+    r = runner.invoke(app, ["summary", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "3 maps, areal sweep of 3 steps, load control" in stderr_of(r)

@@ -72,7 +72,7 @@ from roughcli.cli._options import (
     resolve_format,
 )
 
-__all__ = ["batch", "batch_table"]
+__all__ = ["batch", "batch_table", "areal_sweep_batch_table"]
 
 _TABLE_ROWS = 30  # files listed in the table; the rest are counted
 
@@ -281,36 +281,49 @@ def batch(
         raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
-def _areal_sweep_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
-    """``batch --areal --mean-pressures/--approaches``: one row per file, its warnings."""
+def areal_sweep_batch_table(ds, max_rows: int = _TABLE_ROWS):
+    """A rich table of an areal batch sweep: one row per map (steps, failures, ranges, kappa)."""
     import numpy as np
     from rich.markup import escape
     from rich.table import Table
+
+    ok, failed = _areal_sweep_failures(ds)
+    table = Table(title=f"{ds.sizes['file']} maps, areal sweep of {ds.sizes['step']} steps, "
+                        f"{ds.attrs.get('control', '?')} control", title_justify="left")
+    for head in ("file", "failed steps", "force\n[N]", "contact\n[%]", "kappa", "status"):
+        table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
+    for i, name in enumerate(ds["file"].values[:max_rows]):
+        if not ok[i]:
+            table.add_row(escape(str(name)), "-", "-", "-", "-",
+                          escape(str(ds["file_error"].values[i])))
+            continue
+        force, frac = ds["force"].values[i], ds["contact_fraction"].values[i]
+        fin = np.isfinite(force)
+        table.add_row(escape(str(name)), str(int(failed[i].sum())),
+                      f"{force[fin].min():.4g} to {force[fin].max():.4g}" if fin.any() else "nan",
+                      f"{100 * np.nanmax(frac):.3g} max" if fin.any() else "nan",
+                      f"{float(ds['kappa'].values[i]):.4g}",
+                      "ok" if not failed[i].any() else "some steps failed")
+    if ds.sizes["file"] > max_rows:
+        table.add_row(f"... and {ds.sizes['file'] - max_rows} more", "", "", "", "", "")
+    return table
+
+
+def _areal_sweep_failures(ds):
+    import numpy as np
 
     from roughcli.solvers import SUCCESS_STATUSES
 
     ok = np.array([str(s) == "ok" for s in ds["file_status"].values])
     failed = np.isin(ds["status"].values, list(SUCCESS_STATUSES), invert=True) & ok[:, None]
+    return ok, failed
+
+
+def _areal_sweep_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
+    """``batch --areal --mean-pressures/--approaches``: the table, then the warnings."""
+    ok, failed = _areal_sweep_failures(ds)
     if not quiet:
-        table = Table(title=f"{ds.sizes['file']} maps, areal sweep of {ds.sizes['step']} steps, "
-                            f"{ds.attrs.get('control', '?')} control", title_justify="left")
-        for head in ("file", "failed steps", "force\n[N]", "contact\n[%]", "kappa", "status"):
-            table.add_column(escape(head), justify="left" if head in ("file", "status") else "right")
-        for i, name in enumerate(ds["file"].values[:_TABLE_ROWS]):
-            if not ok[i]:
-                table.add_row(escape(str(name)), "-", "-", "-", "-",
-                              escape(str(ds["file_error"].values[i])))
-                continue
-            force, frac = ds["force"].values[i], ds["contact_fraction"].values[i]
-            fin = np.isfinite(force)
-            table.add_row(escape(str(name)), str(int(failed[i].sum())),
-                          f"{force[fin].min():.4g} to {force[fin].max():.4g}" if fin.any() else "nan",
-                          f"{100 * np.nanmax(frac):.3g} max" if fin.any() else "nan",
-                          f"{float(ds['kappa'].values[i]):.4g}",
-                          "ok" if not failed[i].any() else "some steps failed")
-        if ds.sizes["file"] > _TABLE_ROWS:
-            table.add_row(f"... and {ds.sizes['file'] - _TABLE_ROWS} more", "", "", "", "", "")
-        console.print(table)
+        console.print(areal_sweep_batch_table(ds))
         console.print(f"wrote {written}", markup=False)
     bad = [(str(n), str(e)) for n, e, good in zip(ds["file"].values, ds["file_error"].values, ok,
                                                   strict=True) if not good]

@@ -311,6 +311,10 @@ def curves_table(ds, rows=None):
     from roughcli.results.curves import curve_rows, is_areal_sweep
 
     rows = rows if rows is not None else curve_rows(ds)
+    if is_areal_sweep(ds) and "file" in ds.sizes:  # batch --areal --mean-pressures
+        from roughcli.cli.batch import areal_sweep_batch_table
+
+        return areal_sweep_batch_table(ds)
     if is_areal_sweep(ds):
         return _areal_curves_table(ds, rows)
     a = ds.attrs

@@ -347,8 +347,19 @@ def curve_rows(ds) -> list[dict]:
     if is_areal_sweep(ds):  # one dict per step; the map's h'rms and kappa on each
         names = [c for c in AREAL_CURVE_COLUMNS if c in ds.variables]
         values = {name: ds[name].values for name in names}
-        return [{name: plain_value(values[name][j] if ds[name].dims else values[name][()])
-                 for name in names} for j in range(ds.sizes["step"])]
+        if "file" not in ds.sizes:
+            return [{name: plain_value(values[name][j] if ds[name].dims else values[name][()])
+                     for name in names} for j in range(ds.sizes["step"])]
+        rows = []  # an areal batch sweep: (file, step), the files that were not read left out
+        for f in range(ds.sizes["file"]):
+            if str(ds["file_status"].values[f]) != "ok":
+                continue
+            for j in range(ds.sizes["step"]):
+                index = {"file": f, "step": j}
+                rows.append({"file": str(ds["file"].values[f])} | {
+                    name: plain_value(values[name][tuple(index[d] for d in ds[name].dims)])
+                    for name in names})
+        return rows
     rows = []
     names = [c for c in CURVE_COLUMNS if c in ds.variables]
     batch = "file" in ds.sizes

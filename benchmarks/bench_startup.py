@@ -1,0 +1,164 @@
+"""Start-up and whole-command times: this tree against another checkout (the previous commit).
+
+    python benchmarks/bench_startup.py [--against /work/main] [--repeat 3] [--no-sweep]
+
+Every row is a fresh process (``python -m roughcli ...`` with ``PYTHONPATH`` set to the
+tree measured), the two trees interleaved run by run so that both see the same load; each
+cell is the median over ``--repeat`` runs of the wall time and of the CPU time (user +
+system of the process and of the children it waited for: a spawn pool's workers count).
+The machine is shared by other jobs, so CPU is the number to compare; wall follows the
+load (the load average is printed).
+
+- ``--help``: interpreter, typer and the CLI's own modules (no numerics);
+- the map command: ``solve sample_data/liner.h5 --config configs/paper-liner.toml
+  --all-sections -q`` (702 sections, no fields, the NetCDF written);
+- the 12-step section sweep: ``sweep ... --all-sections --loads 1:50:log12 -q`` (12 x 702
+  solves, the default workers).
+
+Then, for this tree, where the map command's time goes, phase by phase in one process (the
+same calls as ``solve``): the CLI import, numpy, scipy, the pipeline's modules, reading
+and form removal, the 702 solves, xarray's import, the first Dataset (xarray then imports
+dask when it is installed, for its duck-array check), the rest of the result dataset and
+the NetCDF write.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_data" / "liner.h5"
+CONFIG = ROOT / "configs" / "paper-liner.toml"
+
+
+def _timed(tree: Path, args: list[str]) -> tuple[float, float]:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "roughcli", *args], env=env, cwd=tree,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if r.returncode != 0:
+        raise SystemExit(f"{tree}: roughcontact {' '.join(args)} exited {r.returncode}: "
+                         f"{r.stderr.strip()[-400:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def _commands(out: Path):
+    common = [str(SAMPLE), "--config", str(CONFIG), "--all-sections", "-q"]
+    return {
+        "--help": ["--help"],
+        "map command (solve, 702 sections)": ["solve", *common, "-o", str(out / "m.nc"),
+                                              "--overwrite"],
+        "12-step sweep (12 x 702)": ["sweep", *common, "--loads", "1:50:log12",
+                                     "-o", str(out / "s.nc"), "--overwrite"],
+    }
+
+
+def _phases():
+    """(label, wall, CPU) of the map command's phases, in this process, this tree."""
+    out = []
+    c0, w0 = time.process_time(), time.perf_counter()
+
+    def mark(label):
+        nonlocal c0, w0
+        c, w = time.process_time(), time.perf_counter()
+        out.append((label, w - w0, c - c0))
+        c0, w0 = c, w
+
+    import roughcli.cli  # noqa: F401
+    from roughcli.cli._options import build_run_config
+    mark("CLI import (typer, the commands)")
+    import numpy  # noqa: F401
+    mark("numpy")
+    import scipy.fft  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    mark("scipy.fft, scipy.linalg")
+    from roughcli.runs import pipeline
+    mark("roughcli pipeline modules")
+    cfg = build_run_config(CONFIG, {}, None, None, True)
+    prep = pipeline.prepare(SAMPLE, cfg)
+    mark("read + level + form (prepare)")
+    sections = pipeline.solve_sections(prep, workers=1)
+    mark(f"solve {len(sections)} sections (1 process)")
+    import xarray
+    mark("import xarray (pandas)")
+    xarray.Variable("x", numpy.zeros(3))
+    mark("first xarray Variable (imports dask if installed)")
+    from roughcli.contact.gap import section_x
+    from roughcli.results.sections import to_dataset
+    ds = to_dataset(sections, section_x(prep.heightmap.nx, prep.heightmap.dx),
+                    pipeline.run_attrs(prep, "bench"))
+    mark("result dataset")
+    from roughcli.io.output import write_netcdf
+    with tempfile.TemporaryDirectory() as tmp:
+        write_netcdf(ds, Path(tmp) / "m.nc", overwrite=True)
+    mark("NetCDF write (h5netcdf)")
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--against", type=Path, default=Path("/work/main"),
+                        help="the other checkout (default /work/main, the previous commit)")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-sweep", action="store_true")
+    parser.add_argument("--phases-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.phases_only:
+        _print_phases()
+        return 0
+    trees = {"this tree": ROOT, "previous": args.against.resolve()}
+    print(f"# load average {os.getloadavg()[0]:.1f}; median of {args.repeat}; "
+          f"previous = {trees['previous']}")
+    print(f"{'command':36s} {'tree':>10s} {'wall [s]':>9s} {'CPU [s]':>8s}")
+    with tempfile.TemporaryDirectory() as tmp:
+        commands = _commands(Path(tmp))
+        if args.no_sweep:
+            commands.pop("12-step sweep (12 x 702)")
+        for label, cmd in commands.items():
+            times = {k: [] for k in trees}
+            for _ in range(args.repeat):
+                for k, tree in trees.items():  # interleaved
+                    times[k].append(_timed(tree, cmd))
+            for k in trees:
+                wall = statistics.median(t[0] for t in times[k])
+                cpu = statistics.median(t[1] for t in times[k])
+                print(f"{label:36s} {k:>10s} {wall:>9.2f} {cpu:>8.2f}", flush=True)
+    print(f"# load average {os.getloadavg()[0]:.1f}")
+    _print_phases()
+    return 0
+
+
+def _print_phases():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, __file__, "--phases-child"], env=env, text=True,
+                       capture_output=True)
+    if r.returncode != 0:
+        raise SystemExit(r.stderr)
+    print(r.stdout, end="")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--phases-child"]:
+        sys.path.insert(0, str(ROOT))
+        rows = _phases()
+        total_w, total_c = sum(r[1] for r in rows), sum(r[2] for r in rows)
+        print(f"\nthe map command, phase by phase (this tree, one process; load average "
+              f"{os.getloadavg()[0]:.1f})")
+        print(f"{'phase':52s} {'wall [s]':>9s} {'CPU [s]':>8s} {'CPU %':>6s}")
+        for label, w, c in rows:
+            print(f"{label:52s} {w:>9.3f} {c:>8.3f} {100 * c / total_c:>5.0f}%")
+        print(f"{'total (after the interpreter start)':52s} {total_w:>9.3f} {total_c:>8.3f}")
+        raise SystemExit(0)
+    raise SystemExit(main())
