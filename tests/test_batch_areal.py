@@ -353,3 +353,14 @@ def test_cli_summary_of_an_areal_sweep_batch_lists_every_file_and_step(swept, ma
     r = runner.invoke(app, ["summary", str(out)])
     assert r.exit_code == 0, r.output
     assert "3 maps, areal sweep of 3 steps, load control" in stderr_of(r)
+
+
+def test_cli_batch_where_every_map_fails_is_one_line_and_writes_nothing(maps, tmp_path):
+    out = tmp_path / "none.nc"
+    r = runner.invoke(app, ["batch", "--areal", str(maps[0]), str(maps[1]), "--approaches",
+                            "0.001,0.0011", "--boundary", "periodic", "-o", str(out), "-q"])
+    assert r.exit_code == 2, r.output
+    err = stderr_of(r).replace("\n", " ")
+    assert "no map could be read or solved, nothing written: cannot read or solve" in err
+    assert "a periodic areal map has no mean mode" in err and "(and 1 more files)" in err
+    assert "Traceback" not in r.output and not out.exists()

@@ -277,6 +277,10 @@ def _combine(records, previous, cfg: RunConfig, command_line: str):
             merged.append(rec)
     if not merged:
         raise InputFileError("no file to write: every input failed before it was read")
+    if all(r.data is None for r in merged):  # nothing to stack: say why instead
+        more = f" (and {len(merged) - 1} more files)" if len(merged) > 1 else ""
+        raise InputFileError(f"no map could be read or solved, nothing written: "
+                             f"{merged[0].error}{more}")
     return _stack(merged, cfg, batch_history(previous, command_line))
 
 
