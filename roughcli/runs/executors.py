@@ -207,9 +207,13 @@ class DaskExecutor:
             # preload's dask_setup below; held while they start), so this process alone
             # reports it (one line, exit 130) and close() ends the workers.
             with held_signals():
+                # The scheduler always serves HTTP (health, metrics), on port 8787 unless
+                # told otherwise: with 8787 taken (another cluster on the machine) it said
+                # so in a UserWarning on stderr. A free loopback port says nothing.
                 self.cluster = distributed.LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     dashboard_address=None, silence_logs=logging.ERROR,
+                    scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                     preload=[__name__])
                 self.client = distributed.Client(self.cluster)
         else:
