@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import CONFIGS, stderr_of
+from conftest import CONFIGS, solve_to, stderr_of
 from conftest import SAMPLE_DATA as SAMPLE
 from typer.testing import CliRunner
 
@@ -20,17 +20,11 @@ from roughcli.results.report import SUMMARY_COLUMNS
 runner = CliRunner()
 
 
-def _solve(args, out):
-    result = runner.invoke(app, ["solve", *map(str, args), "-o", str(out), "--summary", "none"])
-    assert result.exit_code == 0, result.output
-    return out
-
-
 @pytest.fixture(scope="module")
 def liner(tmp_path_factory):
     """The liner at the paper's y = 0, 0.4 and 0.8 mm, with fields, compressed."""
     out = tmp_path_factory.mktemp("summary") / "liner.nc"
-    return _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+    return solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                    "--sections", "0,0.4,0.8", "--solver", "clarabel", "--fields",
                    "--compress"], out)
 
@@ -39,7 +33,7 @@ def liner(tmp_path_factory):
 def failed(tmp_path_factory):
     """The paper's wavy profile with a solve that stops after one iteration."""
     out = tmp_path_factory.mktemp("summary") / "failed.nc"
-    return _solve([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
+    return solve_to([SAMPLE / "paper-wavy-64.csv", "--config", CONFIGS / "paper-wavy.toml",
                    "--solver", "clarabel", "--max-iter", "1"], out)
 
 
@@ -79,7 +73,12 @@ def test_json_parses_back_with_units_and_parameters(liner):
     assert res.exit_code == 0, res.output
     payload = json.loads(res.stdout)
     ds = _open(liner)
-    assert payload["units"] == {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()}
+    # the units of the columns the file has (no stress columns without --stress), text
+    # columns (status_message) without a unit (issue 20)
+    present = set(payload["sections"][0])
+    assert payload["units"] == {col: unit for col, (_, unit) in SUMMARY_COLUMNS.items()
+                                if col in present and col != "status_message"}
+    assert "max_von_mises" not in payload["units"] and "status_message" in present
     assert payload["units"]["force"] == ds.force.attrs["units"] == "N/mm"
     for i, section in enumerate(payload["sections"]):
         assert section["force"] == float(ds.force.values[i])
@@ -129,14 +128,17 @@ def test_every_variable_and_coordinate_has_units_and_long_name(liner):
     assert {"x", "y", "row", "pressure", "initial_gap", "final_gap", "force"} <= set(names)
     for name in names:
         attrs = ds[name].attrs
-        assert attrs.get("units"), f"{name} has no units"
+        if name == "status_message":  # text: no units attribute (CF's "1" is dimensionless)
+            assert "units" not in attrs
+        else:
+            assert attrs.get("units"), f"{name} has no units"
         assert attrs.get("long_name"), f"{name} has no long_name"
     assert ds.pressure.attrs["units"] == "MPa" and ds.x.attrs["units"] == "mm"
     assert ds.contact_fraction.attrs["units"] == "1"
 
 
 def test_compressed_file_reads_back_the_same_numbers(liner, tmp_path):
-    plain = _solve([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+    plain = solve_to([SAMPLE / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
                     "--sections", "0.4", "--solver", "clarabel", "--fields"], tmp_path / "p.nc")
     a, b = _open(liner).isel(section=[1]), _open(plain)
     for name in ("force", "max_pressure", "pressure", "initial_gap"):

@@ -11,11 +11,11 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "parse_g0",
+__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "ProgressDetail", "parse_g0",
            "SolverChoice", "DecimalChoice", "DecimalOpt", "LevelChoice", "FilterEndsChoice", "FormOpt", "LambdaCOpt", "LambdaSOpt",
            "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
            "FrictionOpt", "BoundaryChoice", "MissingChoice",
-           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "QuietOpt", "DebugOpt",
+           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "AllRowsOpt", "QuietOpt", "DebugOpt",
            "ArealOpt", "MeanPressureOpt", "RadiusY1Opt", "RadiusY2Opt", "MemoryBudgetOpt"]
 
 
@@ -86,7 +86,7 @@ def parse_g0(value: str | None):
 
 
 # Options that solve and batch declare alike (one help text each).
-AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row (default: the config's sections, else every row).")]
+AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row (default: the config's sections, else 5 evenly spaced rows).")]
 EveryOpt = Annotated[int | None, typer.Option(help="Solve every K-th row (in rows; default: off).", show_default=False)]
 ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config; flags override it (default: none, built-in defaults).", show_default=False)]
 OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output file.")]
@@ -112,7 +112,7 @@ LambdaSOpt = Annotated[float | None, typer.Option("--lambda-s", help="Short-wave
 FilterEndsOpt = Annotated[FilterEndsChoice | None, typer.Option(help="Filter ends: renormalise (ISO 16610-28, default) or discard (cut lambda_c off each end).", show_default=False)]
 DespikeOpt = Annotated[float | None, typer.Option(help="Remove spikes beyond SIGMA robust std of their neighbours (default: off); filled like invalid points.", show_default=False)]
 StressOpt = Annotated[bool | None, typer.Option("--stress/--no-stress", help="Subsurface stress under each solved section: von Mises and shear maxima (default: off).", show_default=False)]
-StressDepthOpt = Annotated[float | None, typer.Option(help="Depth of the stress grid in mm (default: 3 x the widest contact half-width).", show_default=False)]
+StressDepthOpt = Annotated[float | None, typer.Option(help="Depth of a uniform stress grid in mm (default: a graded grid, 1/20 of the narrowest to 3 x the widest contact half-width).", show_default=False)]
 StressPointsOpt = Annotated[int | None, typer.Option(help="Depth points of the stress grid (default 100).", show_default=False)]
 FrictionOpt = Annotated[float | None, typer.Option(help="Coulomb friction coefficient of full sliding for the stress (default 0).", show_default=False)]
 DatasetOpt = Annotated[str | None, typer.Option(help="HDF5/NetCDF variable holding the heights (default: the only 2-D one).", show_default=False)]
@@ -123,6 +123,7 @@ DecimalOpt = Annotated[DecimalChoice | None, typer.Option(help="Decimal mark of 
 LengthUnitOpt = Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
 ChannelOpt = Annotated[str | None, typer.Option(help="Channel of a multi-channel file (DI, IBW, NID, .gwy): its name or index, as `info` lists them (default: the file's default height channel).", show_default=False)]
 CompressOpt = Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables (default: no).", show_default=False)]
+AllRowsOpt = Annotated[bool, typer.Option("--all-rows", help="Print every row of the table (default: above 50 rows, the first 10, the last 5 and each column's min, median and max).", show_default=False)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 ArealOpt = Annotated[bool, typer.Option("--areal", help="Solve the whole map as one areal (3D) contact; with --sections, also those rows as sections, compared.")]
@@ -182,6 +183,13 @@ def build_run_config(config, flags, sections, every, all_sections):
     return cfg
 
 
+class ProgressDetail:
+    """An item for a progress callback that carries the bar's detail text only."""
+
+    def __init__(self, text: str):
+        self.progress_detail = text
+
+
 @contextmanager
 def progress_callback(console, description: str, total: int, quiet: bool, done: list):
     """Yield an ``on_..._done(i, n, item)`` callback; a rich bar only on a terminal.
@@ -194,15 +202,25 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
 
         yield count
         return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                  transient=True) as progress:
-        task = progress.add_task(description, total=total)
+    # the estimate of the time left is rich's (a moving average of the recent speed);
+    # `detail` holds a line from the item (e.g. the areal solver's residual), plain text
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
+                  TimeRemainingColumn(), TextColumn("{task.fields[detail]}", markup=False),
+                  console=console, transient=True) as progress:
+        task = progress.add_task(description, total=total, detail="")
 
         def tick(i, n, item):
             done[0] = i
-            progress.update(task, completed=i)
+            progress.update(task, completed=i, detail=getattr(item, "progress_detail", ""))
 
         yield tick

@@ -15,14 +15,14 @@ import typer
 
 from roughcli.cli._app import (
     EXIT_FAILED_SECTIONS,
-    EXIT_INTERRUPTED,
-    EXIT_TERMINATED,
     Terminated,
     fail,
     guarded,
     read_input,
     report_internal_errors,
     stderr_console,
+    stopped,
+    wrote,
 )
 
 __all__ = ["LOAD_WITH_AREAL", "solve_areal_command", "areal_batch_report", "print_areal_summary", "areal_tables",
@@ -36,36 +36,44 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
                         summary: str, quiet: bool, strict: bool, debug: bool,
                         command_line: str) -> None:
     """Prepare, solve, write and summarise one areal run (exits on errors)."""
-    from roughcli.io.output import check_output_path, default_output_path, write_netcdf
+    from roughcli.io.output import (
+        check_output_path,
+        default_output_path,
+        target_state,
+        write_netcdf,
+    )
     from roughcli.runs.areal import areal_edge_warning, prepare_areal, run_areal
 
     console = stderr_console()
     out_path = output if output is not None else default_output_path(input)
     guarded(debug, check_output_path, out_path, overwrite)
+    out_state = guarded(debug, target_state, out_path)
     prep = read_input(debug, prepare_areal, input, cfg)
     if not quiet:
         filled = sum(m.n_filled for m in prep.base.missing.values())
         if filled:
             console.print(f"roughcontact: note: {filled} invalid points filled by linear "
                           f"interpolation along x (--missing interpolate)", markup=False)
-    from roughcli.cli._options import progress_callback
+    from roughcli.cli._options import ProgressDetail, progress_callback
 
     done = [0]
     total = 1 + int(prep.section_rows.size)
+    what = "areal solve" + (", then sections" if total > 1 else "")
     try:
-        with progress_callback(console, "areal solve, then sections", total, quiet,
-                               done) as callback:
+        with progress_callback(console, what, total, quiet, done) as callback:
             result = guarded(debug, run_areal, prep, command_line=command_line,
-                             on_step_done=callback)
+                             on_step_done=callback,
+                             on_iteration=lambda k, n, r: callback(done[0], total, ProgressDetail(
+                                 f"iteration {k}: residual {r:.3g} x tol")))
+        if not result.success:
+            _areal_failed(result, console, debug)
         ds = result.to_dataset()
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]))
-    except KeyboardInterrupt:
-        fail(f"interrupted {'during the areal solve' if done[0] == 0 else 'during the sections'}"
-             f"; no output written", EXIT_INTERRUPTED)
-    except Terminated:
-        fail(f"terminated {'during the areal solve' if done[0] == 0 else 'during the sections'}"
-             f"; no output written", EXIT_TERMINATED)
+                          compress=bool(cfg["output.compress"]), expect=out_state)
+    except (KeyboardInterrupt, Terminated) as exc:
+        stopped(exc, "during the areal solve" if done[0] == 0 else "during the sections",
+                out_path, out_state)
+    wrote(written)
     warning = areal_edge_warning(float(ds["edge_load_share"]))
     if warning:
         console.print(f"roughcontact: warning: {warning}", markup=False, soft_wrap=True)
@@ -92,12 +100,25 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
             raise typer.Exit(EXIT_FAILED_SECTIONS)
 
 
+def _areal_failed(result, console, debug: bool) -> None:
+    """The areal solve (one problem) failed: exit 1 without --strict and write nothing.
+
+    Its pressure, gap and displacement would be NaN or unconverged, not a result; the
+    status says why (README "Errors and exit codes": 1). An internal error (a bug) says so.
+    """
+    report_internal_errors(console, [("areal", result.scalars["status"],
+                                      result.scalars["status_message"], "")], debug)
+    fail(f"the areal solve failed ({result.scalars['status_message']}); no output written: "
+         f"its fields would not be a result; raise --max-iter (or --tol) and run again",
+         EXIT_FAILED_SECTIONS)
+
+
 def areal_batch_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
     """The table of ``batch --areal`` and its warnings; exit 1 with ``strict`` on failures."""
     from roughcli.solvers import SUCCESS_STATUSES
 
     if not quiet:
-        for t in areal_tables(ds):
+        for t in areal_tables(ds, width=console.width):
             console.print(t)
         console.print(f"wrote {written}", markup=False)
     bad = [(str(n), str(e)) for n, st, e in zip(ds["file"].values, ds["file_status"].values,
@@ -175,40 +196,42 @@ def areal_json(ds) -> str:
     return json.dumps(payload, indent=2, default=str)
 
 
-def areal_tables(ds):
+def areal_tables(ds, *, all_rows: bool = False, width: int | None = None):
     """Rich tables: the areal line(s), and the sections-vs-areal table when present."""
+    from rich.console import Group
     from rich.markup import escape
     from rich.table import Table
 
+    from roughcli.cli._tables import Col, build_tables, short_names
     from roughcli.results.areal import comparison_rows
 
     a = ds.attrs
     rows = _rows(ds)
+    if rows[0][0] is not None:
+        rows = list(zip(short_names([n for n, _ in rows]), [r for _, r in rows], strict=True))
     source = (Path(str(a["input_file"])).name if "input_file" in a
               else f"batch of {len(rows)} files")
     title = (f"{source}: areal, {a.get('control', '')} control, {a.get('boundary', '')} "
              f"boundary, E' = {float(a.get('contact_modulus_MPa', 'nan')):.6g} MPa")
-    table = Table(title=title, title_justify="left")
-    cols = [("force\n[N]", "force", "{:.5g}"), ("p mean\n[MPa]", "mean_pressure", "{:.5g}"),
-            ("p max\n[MPa]", "max_pressure", "{:.5g}"),
-            ("contact\n[%]", "contact_fraction", "{:.3%}"),
-            ("mean gap\n[mm]", "mean_gap", "{:.3e}"), ("g0\n[mm]", "g0", "{:.3e}"),
-            ("edge\n[1]", "edge_load_share", "{:.2f}"), ("iter.", "iterations", "{}"),
-            ("time\n[s]", "solve_time", "{:.2f}"), ("status", "status_message", "{}")]
+    cols = [Col("force", "force", "{:.5g}", "N", 0),
+            Col("p mean", "mean_pressure", "{:.5g}", "MPa", 1),
+            Col("p max", "max_pressure", "{:.5g}", "MPa", 0),
+            Col("contact", "contact_fraction", "{:.3%}", "%", 0),
+            Col("mean gap", "mean_gap", "{:.4g}", "length", 2),
+            Col("g0", "g0", "{:.4g}", "length", 2),
+            Col("edge", "edge_load_share", "{:.2f}", "1", 3),
+            Col("iter.", "iterations", "{}", "", 4),
+            Col("time", "solve_time", "{:.2f}", "s", 4),
+            Col("status", "status_message", "{}", "", 1, text=True)]
     hardness = a.get("hardness_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share of the map
-        table.title += f", H = {float(hardness):.6g} MPa"
-        cols.insert(4, ("plastic\n[%]", "plastic_fraction", "{:.3%}"))
+        title += f", H = {float(hardness):.6g} MPa"
+        cols.insert(4, Col("plastic", "plastic_fraction", "{:.3%}", "%", 1))
     if rows[0][0] is not None:
-        cols.insert(0, ("file", None, "{}"))
-    for head, *_ in cols:
-        table.add_column(escape(head), justify="left" if head in ("status", "file") else "right")
-    for name, row in rows:
-        cells = []
-        for _, key, fmt in cols:
-            v = name if key is None else row.get(key)
-            cells.append("nan" if v is None else fmt.format(v))
-        table.add_row(*(escape(c) for c in cells))
+        cols.insert(0, Col("file", "file", "{}", "", 0, text=True))
+    table_rows = [({"file": name} if name is not None else {}) | row for name, row in rows]
+    table = Group(*build_tables(title, cols, table_rows, all_rows=all_rows, width=width,
+                                what="files"))
     tables = [table]
     comp = comparison_rows(ds) if rows[0][0] is None else []
     if comp:
@@ -239,7 +262,7 @@ def print_areal_summary(ds, fmt: str, console, written=None):
         return
     if fmt == "none":
         return
-    for t in areal_tables(ds):
+    for t in areal_tables(ds, width=console.width):
         console.print(t)
     if written is not None:
         console.print(f"wrote {written}", markup=False)

@@ -120,8 +120,8 @@ def _scalars_dataset(scalars: dict):
         v = scalars[name]
         value = (np.int32(v) if name == "status" else np.int64(v) if name == "iterations"
                  else np.array(str(v), dtype=object) if name == "status_message" else float(v))
-        units, long_name = AREAL_VARIABLE_ATTRS[name]
-        data[name] = ((), value, {"units": units, "long_name": long_name})
+        units, long_name = AREAL_VARIABLE_ATTRS[name]  # text has no units attribute
+        data[name] = ((), value, ({"units": units} if units else {}) | {"long_name": long_name})
     return xr.Dataset(data)
 
 

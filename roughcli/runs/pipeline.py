@@ -44,7 +44,7 @@ from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
 from roughcli.surface.form import Form
 from roughcli.surface.heightmap import HeightMap
-from roughcli.surface.sections import SectionChoice, choose_rows
+from roughcli.surface.sections import SectionChoice, choose_rows, describe_choice
 
 __all__ = ["PreparedRun", "prepare", "solve_sections", "run", "RunResult", "file_sha256",
            "build_solver", "section_inputs", "sections_memory", "check_request",
@@ -301,18 +301,17 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
 # --- subsurface stress (after the solves: the default depth is the run's) -----------------
 
 def stress_depths(prep: PreparedRun, sections: list[SectionResult]) -> np.ndarray:
-    """Depth grid [mm] of the run: ``stress.depth`` or 3 x the widest contact half-width of
-    all solved sections (the section length / 4 without contact), ``stress.points`` deep."""
-    from roughcli.contact.stress import default_stress_depth, depth_grid
+    """Depth grid [mm] of the run: ``stress.points`` uniform depths down to ``stress.depth``,
+    or by default the graded grid scaled to the contact patches of all solved sections
+    (:func:`roughcli.contact.stress.graded_depth_grid`)."""
+    from roughcli.contact.stress import depth_grid, graded_depth_grid
 
     cfg = prep.config
-    depth = cfg["stress.depth"]
+    if cfg["stress.depth"] is not None:
+        return depth_grid(float(cfg["stress.depth"]), int(cfg["stress.points"]))
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
-    if depth is None:
-        loaded = [default_stress_depth(x, s.stress["pressure"]) for s in sections
-                  if "pressure" in s.stress and np.any(s.stress["pressure"] > 0)]
-        depth = max(loaded) if loaded else float(x[-1] - x[0]) / 4.0
-    return depth_grid(float(depth), int(cfg["stress.points"]))
+    loaded = [s.stress["pressure"] for s in sections if "pressure" in s.stress]
+    return graded_depth_grid(x, loaded, int(cfg["stress.points"]))
 
 
 def _stress_one(prep: PreparedRun, pressure, depths) -> dict:
@@ -468,6 +467,7 @@ def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
         "reference_length_mm": prep.reference_length,
         "reference_length_source": prep.reference_length_source,
         "boundary": cfg["loading.boundary"],
+        "sections_chosen": describe_choice(_section_choice(cfg)),
         "solver": cfg["solver.name"],
         "solver_tol": cfg["solver.tol"],
         "solver_max_iter": cfg["solver.max_iter"] if cfg["solver.max_iter"] else "default",
@@ -487,7 +487,8 @@ def stress_attrs(cfg: RunConfig) -> dict:
     return {"stress": "plane-strain half-space stresses in body 1 under each solved section, "
                       "superposed strip solutions (SPEC Sec. 11)",
             "stress_depth_mm": cfg["stress.depth"] if cfg["stress.depth"] is not None
-            else "auto: 3 x the widest contact half-width of the run (length / 4 without contact)",
+            else ("auto: geometric from 1/20 of the narrowest to 3 x the widest contact "
+                  "half-width of the run (uniform to length / 4 without contact)"),
             "stress_points": cfg["stress.points"], "friction": cfg["stress.friction"],
             "stress_poisson": cfg["body1.poisson"]}
 
