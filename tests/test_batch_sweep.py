@@ -61,7 +61,7 @@ def test_batch_sweep_equals_the_sweep_of_each_file(swept, maps, cfg):
                 continue
             got = ds[name].values[i, :n]
             np.testing.assert_array_equal(got, one[name].values, err_msg=name)
-            assert ds[name].attrs["units"] == one[name].attrs["units"], name
+            assert ds[name].attrs.get("units") == one[name].attrs.get("units"), name  # text: none
         for name in ("row", "y"):
             np.testing.assert_array_equal(ds[name].values[i, :n], one[name].values)
         assert ds["input_sha256"].values[i] == hashlib.sha256(path.read_bytes()).hexdigest()

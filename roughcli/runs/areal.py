@@ -300,7 +300,7 @@ def areal_attrs(prep: PreparedAreal, command_line: str | None, solver: str) -> d
 
 
 def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
-              on_step_done=None) -> ArealResult:
+              on_step_done=None, on_iteration=None) -> ArealResult:
     """Solve the whole map (and the compared sections) and build the result (not written).
 
     Parameters
@@ -311,6 +311,8 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
         Recorded in the ``history`` attribute.
     on_step_done : callable(done, total, item), optional
         Called after the areal solve and after each compared section.
+    on_iteration : callable(step, max_iter, residual), optional
+        Passed to :func:`~roughcli.solvers.areal.solve_areal` (progress of the areal solve).
     """
     from roughcli.solvers.areal import solve_areal
 
@@ -319,7 +321,8 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
                            hardness=cfg.get("body1.hardness"),  # None until [body1] hardness exists
-                           tol=cfg["solver.tol"], max_iter=cfg["solver.max_iter"])
+                           tol=cfg["solver.tol"], max_iter=cfg["solver.max_iter"],
+                           on_iteration=on_iteration)
     total = 1 + int(prep.section_rows.size)
     if on_step_done:
         on_step_done(1, total, solution)
