@@ -14,7 +14,7 @@ import signal
 from roughcli.errors import MissingDependencyError, ParameterError
 
 __all__ = ["DASK_MISSING_MESSAGE", "InlineExecutor", "PoolExecutor", "DaskExecutor",
-           "require_dask", "make_executor", "get_executor", "executor_target", "held_signals", "worker_signals", "dask_setup"]
+           "require_dask", "get_executor", "executor_target", "held_signals", "worker_signals", "dask_setup"]
 
 
 @contextlib.contextmanager
@@ -237,12 +237,6 @@ class DaskExecutor:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
-
-
-def make_executor(executor, workers: int):
-    if executor == "local" or executor is None:
-        return InlineExecutor() if workers == 1 else PoolExecutor(workers)
-    return DaskExecutor(executor, workers)
 
 
 def get_executor(kind: str, workers: int, *, dask=None, tasks: int | None = None):
