@@ -666,7 +666,14 @@ def test_hdf5_coordinate_errors(tmp_path):
     "flags, cls, pattern",
     [
         (dict(body1__modulus=0.0), ParameterError, r"body1\.modulus = 0\.0 Pa"),
-        (dict(body2__modulus=math.inf), ParameterError, r"body2\.modulus = inf Pa"),
+        # one rigid body is allowed (--modulus2 inf), two are not
+        (dict(body1__modulus=math.inf, body2__modulus=math.inf), ParameterError,
+         r"both bodies are rigid \(modulus1 = modulus2 = inf\): give at least one finite"),
+        (dict(body2__modulus=math.nan), ParameterError, r"body2\.modulus = nan Pa"),
+        (dict(bodies__contact_modulus=1e5, body1__modulus=1e11), ParameterError,
+         r"give either --contact-modulus \(E' in MPa\) or --modulus1 \(Pa\), not both"),
+        (dict(bodies__contact_modulus=-1.0), ParameterError,
+         r"--contact-modulus = -1\.0 MPa must be a finite positive modulus"),
         (dict(body1__poisson=0.5), ParameterError, r"body1\.poisson = 0\.5 is outside"),
         (dict(body2__poisson=-1.0), ParameterError, r"body2\.poisson = -1\.0 is outside"),
         (dict(body1__radius=0.0), ParameterError, r"body1\.radius = 0\.0 mm must be positive"),

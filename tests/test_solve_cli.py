@@ -124,7 +124,9 @@ def test_netcdf_layout_and_attributes(tmp_path):
 
     assert a["input_sha256"] == hashlib.sha256((SAMPLE / "paper-wavy-64.csv").read_bytes()).hexdigest()
     assert a["contact_modulus_MPa"] == pytest.approx(STEEL_E_PRIME)
-    assert a["reduced_radius_mm"] == str(1 / (1 / 20 + 1 / 50))
+    # numbers stored as numbers (issue 19: these were the strings '20.0', ...)
+    assert a["reduced_radius_mm"] == 1 / (1 / 20 + 1 / 50)
+    assert (a["radius1_mm"], a["radius2_mm"]) == (20.0, 50.0)
     assert a["g0_mm"] == -0.01 and a["control"] == "displacement"
     assert a["reference_length_mm"] == 1.0
     for key in ("modulus1_Pa", "poisson1", "radius1_mm", "modulus2_Pa", "poisson2",

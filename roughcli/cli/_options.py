@@ -1,24 +1,33 @@
-"""What ``solve`` and ``batch`` share: flags -> RunConfig, and a run with a progress bar."""
+"""What ``solve``, ``batch`` and ``sweep`` share: the options generated from the run
+description, flags -> run description, and a run with a progress bar.
+
+The options of the run (bodies, loading, solver, input, sections, stress, output) are not
+declared here: :func:`run_options` builds them from :data:`roughcli.description.PARAMS`
+and adds them to a command's signature where the command has a ``run`` parameter; the
+command receives them as ``run`` (a :class:`RunValues`, ``run.hardness``).
+"""
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import sys
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, get_type_hints
 
 import typer
 
-__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "parse_g0",
-           "SolverChoice", "DecimalChoice", "DecimalOpt", "LevelChoice", "FilterEndsChoice", "FormOpt", "LambdaCOpt", "LambdaSOpt",
-           "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
-           "FrictionOpt", "BoundaryChoice", "MissingChoice",
-           "AllSectionsOpt", "EveryOpt", "ConfigOpt", "OverwriteOpt", "LoadOpt", "ReferenceLengthOpt", "BoundaryOpt", "Modulus1Opt", "Poisson1Opt", "Radius1Opt", "Modulus2Opt", "Poisson2Opt", "Radius2Opt", "SolverOpt", "TolOpt", "MaxIterOpt", "PixelSizeOpt", "HeightUnitOpt", "LevelOpt", "DatasetOpt", "MissingOpt", "MaxGapOpt", "ResampleOpt", "LengthUnitOpt", "ChannelOpt", "HardnessOpt", "CompressOpt", "QuietOpt", "DebugOpt",
-           "ArealOpt", "MeanPressureOpt", "RadiusY1Opt", "RadiusY2Opt", "MemoryBudgetOpt"]
+from roughcli.description import PARAMS, cli_params
 
-
+__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags",
+           "build_run_config", "progress_callback", "parse_g0", "run_options", "RunValues",
+           "option_annotation", "CHOICES", "ConfigOpt", "OverwriteOpt", "QuietOpt", "DebugOpt",
+           "ArealOpt", "SolverChoice", "DecimalChoice", "LevelChoice", "FilterEndsChoice",
+           "BoundaryChoice", "MissingChoice", "ChannelOpt", "DecimalOpt", "HeightUnitOpt",
+           "LengthUnitOpt", "PixelSizeOpt", "LevelOpt", "FormOpt", "FilterEndsOpt"]
 class OutputFormat(str, Enum):
     """``--format`` of every command: one grammar for machine-readable output."""
 
@@ -39,37 +48,20 @@ def resolve_format(fmt: OutputFormat, json_alias: bool = False) -> OutputFormat:
     return OutputFormat.json if json_alias else fmt
 
 
-class SolverChoice(str, Enum):
-    fast = "fast"
-    clarabel = "clarabel"
+def _choice_enum(p):
+    names = {".": "point", ",": "comma"}
+    return Enum(f"{p.name.title().replace('_', '')}Choice",
+                {names.get(c, c): c for c in p.choices}, type=str)
 
 
-class DecimalChoice(str, Enum):
-    point = "."
-    comma = ","
-
-
-class LevelChoice(str, Enum):
-    plane = "plane"
-    mean = "mean"
-    none = "none"
-    rows = "rows"
-
-
-class FilterEndsChoice(str, Enum):
-    renormalise = "renormalise"
-    discard = "discard"
-
-
-class BoundaryChoice(str, Enum):
-    free = "free"
-    periodic = "periodic"
-
-
-class MissingChoice(str, Enum):
-    interpolate = "interpolate"
-    error = "error"
-    drop = "drop"
+#: parameter name -> the Enum of its choices (a Typer choice on the CLI)
+CHOICES = {p.name: _choice_enum(p) for p in PARAMS if p.choices}
+SolverChoice = CHOICES["solver"]
+DecimalChoice = CHOICES["decimal"]
+LevelChoice = CHOICES["level"]
+FilterEndsChoice = CHOICES["filter_ends"]
+BoundaryChoice = CHOICES["boundary"]
+MissingChoice = CHOICES["missing"]
 
 
 def parse_g0(value: str | None):
@@ -85,83 +77,109 @@ def parse_g0(value: str | None):
     return g0
 
 
-# Options that solve and batch declare alike (one help text each).
-AllSectionsOpt = Annotated[bool, typer.Option("--all-sections", help="Solve every row (default: the config's sections, else every row).")]
-EveryOpt = Annotated[int | None, typer.Option(help="Solve every K-th row (in rows; default: off).", show_default=False)]
+# Options of the commands themselves (not of the run description), one declaration each.
 ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config; flags override it (default: none, built-in defaults).", show_default=False)]
 OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output file.")]
-LoadOpt = Annotated[float | None, typer.Option(help="Normal force per unit length in N/mm (load control; default: off, displacement control).", show_default=False)]
-ReferenceLengthOpt = Annotated[float | None, typer.Option(help="Reference length l of the logarithm in mm (default: 1; under load control with L >= 4 mm, L).", show_default=False)]
-BoundaryOpt = Annotated[BoundaryChoice | None, typer.Option(help="free (the paper) or periodic (default: free).", show_default=False)]
-Modulus1Opt = Annotated[float | None, typer.Option(help="Young's modulus of the rough body in Pa (default: 2.1e11).", show_default=False)]
-Poisson1Opt = Annotated[float | None, typer.Option(help="Poisson's ratio of the rough body (dimensionless; default: 0.3).", show_default=False)]
-Radius1Opt = Annotated[float | None, typer.Option(help="Radius of the rough body in mm (default: inf, flat).", show_default=False)]
-HardnessOpt = Annotated[float | None, typer.Option(help="Hardness of the rough body in MPa: caps the pressure (elastic-perfectly-plastic); default none (elastic).", show_default=False)]
-Modulus2Opt = Annotated[float | None, typer.Option(help="Young's modulus of the counter-body in Pa (default: 2.1e11).", show_default=False)]
-Poisson2Opt = Annotated[float | None, typer.Option(help="Poisson's ratio of the counter-body (dimensionless; default: 0.3).", show_default=False)]
-Radius2Opt = Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (default: inf, flat).", show_default=False)]
-SolverOpt = Annotated[SolverChoice | None, typer.Option(help="fast (an exact active-set method) or clarabel (the paper's QP) (default: fast).", show_default=False)]
-TolOpt = Annotated[float | None, typer.Option(help="Gap and penetration tolerance (dimensionless), relative to the largest initial interference (default: 1e-9).", show_default=False)]
-MaxIterOpt = Annotated[int | None, typer.Option(help="Iteration limit per section: fast counts contact-set updates (default 100), clarabel interior-point iterations (default 200).", show_default=False)]
-PixelSizeOpt = Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say (default: read from the file).", show_default=False)]
-HeightUnitOpt = Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
-LevelOpt = Annotated[LevelChoice | None, typer.Option(help="plane (default: remove --form), rows (each row's mean, then --form), mean or none (instead of --form).", show_default=False)]
-FormOpt = Annotated[str | None, typer.Option(help="Form removed from the whole map: none, plane (default), poly:N, cylinder-x, cylinder-y, sphere.", show_default=False)]
-LambdaCOpt = Annotated[float | None, typer.Option("--lambda-c", help="ISO 16610-21 Gaussian cut-off in mm along x: solve the roughness (default: no filter).", show_default=False)]
-LambdaSOpt = Annotated[float | None, typer.Option("--lambda-s", help="Short-wave Gaussian cut-off in mm, applied first (default: none).", show_default=False)]
-FilterEndsOpt = Annotated[FilterEndsChoice | None, typer.Option(help="Filter ends: renormalise (ISO 16610-28, default) or discard (cut lambda_c off each end).", show_default=False)]
-DespikeOpt = Annotated[float | None, typer.Option(help="Remove spikes beyond SIGMA robust std of their neighbours (default: off); filled like invalid points.", show_default=False)]
-StressOpt = Annotated[bool | None, typer.Option("--stress/--no-stress", help="Subsurface stress under each solved section: von Mises and shear maxima (default: off).", show_default=False)]
-StressDepthOpt = Annotated[float | None, typer.Option(help="Depth of the stress grid in mm (default: 3 x the widest contact half-width).", show_default=False)]
-StressPointsOpt = Annotated[int | None, typer.Option(help="Depth points of the stress grid (default 100).", show_default=False)]
-FrictionOpt = Annotated[float | None, typer.Option(help="Coulomb friction coefficient of full sliding for the stress (default 0).", show_default=False)]
-DatasetOpt = Annotated[str | None, typer.Option(help="HDF5/NetCDF variable holding the heights (default: the only 2-D one).", show_default=False)]
-MissingOpt = Annotated[MissingChoice | None, typer.Option(help="Invalid points: interpolate (linear along x), error, drop (default: interpolate).", show_default=False)]
-MaxGapOpt = Annotated[int | None, typer.Option(help="Longest run of invalid points that interpolate bridges (in points; default: 5).", show_default=False)]
-ResampleOpt = Annotated[bool | None, typer.Option("--resample/--no-resample", help="Resample a non-uniform line scan onto a uniform grid (default: no).", show_default=False)]
-DecimalOpt = Annotated[DecimalChoice | None, typer.Option(help="Decimal mark of a text file: '.' or ',' ('0,123' = 0.123; columns then split by ';', tab or spaces). (default: detected; an ambiguous file is refused).", show_default=False)]
-LengthUnitOpt = Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
-ChannelOpt = Annotated[str | None, typer.Option(help="Channel of a multi-channel file (DI, IBW, NID, .gwy): its name or index, as `info` lists them (default: the file's default height channel).", show_default=False)]
-CompressOpt = Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables (default: no).", show_default=False)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 ArealOpt = Annotated[bool, typer.Option("--areal", help="Solve the whole map as one areal (3D) contact; with --sections, also those rows as sections, compared.")]
-MeanPressureOpt = Annotated[float | None, typer.Option(help="Nominal mean pressure in MPa (load control): the areal force is pbar x map area, a section's load pbar x its length (default: off).")]
-RadiusY1Opt = Annotated[float | None, typer.Option("--radius-y1", help="Radius of the rough body in the y-z plane in mm, --areal only (default inf).")]
-RadiusY2Opt = Annotated[float | None, typer.Option("--radius-y2", help="Radius of the counter-body in the y-z plane in mm, --areal only (default inf: a cylinder along y).")]
-MemoryBudgetOpt = Annotated[float | None, typer.Option(help="Refuse a request whose solve would need more than this many MiB (the chosen sections held together, or the whole map with --areal; default 2048).")]
+
+_BY_NAME = {p.name: p for p in PARAMS}
 
 
-def problem_flags(*, g0, **values) -> dict:
-    """The ``section__key`` flags of the physical, solver and input options.
+def option_annotation(name: str, command: str = "solve"):
+    """``Annotated[type, typer.Option(...)]`` of the description's parameter ``name``."""
+    p = _BY_NAME[name]
+    if p.choices:
+        typ = CHOICES[name] | None
+    elif p.switch or p.cli_type is not bool:
+        typ = p.cli_type | None
+    else:
+        typ = bool  # a plain on switch such as --all-sections: off unless given
+    names = (p.switch,) if p.switch else (p.flag,)
+    return Annotated[typ, typer.Option(*names, help=p.help_for(command), show_default=False)]
+
+
+# The description's options that `info` also takes (its reading options).
+ChannelOpt = option_annotation("channel")
+DecimalOpt = option_annotation("decimal")
+HeightUnitOpt = option_annotation("height_unit")
+LengthUnitOpt = option_annotation("length_unit")
+PixelSizeOpt = option_annotation("pixel_size")
+LevelOpt = option_annotation("level")
+FormOpt = option_annotation("form")
+FilterEndsOpt = option_annotation("filter_ends")
+
+
+class RunValues(dict):
+    """The run options a command was given, by parameter name (None: not given)."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+def _plain(value):
+    return value.value if isinstance(value, Enum) else value
+
+
+def run_options(command: str):
+    """Decorator: replace the command's ``run`` parameter by the run description's options.
+
+    The options of :func:`roughcli.description.cli_params` (``command``) enter the Typer
+    signature where ``run`` stands, in the description's order; the command is called
+    with ``run=RunValues(...)`` (Enums as their values, None where not given, False for
+    an unset plain switch such as ``--all-sections``).
+    """
+    params = cli_params(command)
+
+    def decorate(func):
+        sig = inspect.signature(func)
+        hints = get_type_hints(func, include_extras=True)
+        own = [q.replace(annotation=hints.get(q.name, q.annotation))
+               for q in sig.parameters.values()]
+        at = [q.name for q in own].index("run")
+        generated = [inspect.Parameter(p.name, inspect.Parameter.KEYWORD_ONLY,
+                                       annotation=option_annotation(p.name, command),
+                                       default=False if option_annotation(p.name, command).__origin__ is bool else None)
+                     for p in params]
+        clash = {p.name for p in generated} & {q.name for q in own}
+        if clash:
+            raise TypeError(f"{func.__name__}: {sorted(clash)} are run options already")
+        own_rest = [q.replace(kind=inspect.Parameter.KEYWORD_ONLY) for q in own[at + 1:]]
+        new = own[:at] + generated + own_rest
+
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            run = RunValues({p.name: _plain(kwargs.pop(p.name, None)) for p in params})
+            return func(*args, run=run, **kwargs)
+
+        wrapper.__signature__ = sig.replace(parameters=new)
+        wrapper.__annotations__ = {q.name: q.annotation for q in new}
+        wrapper.run_params = tuple(params)
+        return wrapper
+
+    return decorate
+
+
+_SECTION_KEYS = {"sections", "every", "all_sections"}
+
+
+def problem_flags(*, g0=None, **values) -> dict:
+    """The ``section__key`` flags of the run options given by parameter name.
 
     ``values`` are the CLI parameters by name (Enums or None); ``g0`` is already parsed.
+    The section choice (``sections``, ``every``, ``all_sections``) is left to
+    :func:`build_run_config`.
     """
-    def v(name):
-        x = values.get(name)
-        return x.value if hasattr(x, "value") else x
-
-    return dict(
-        body1__modulus=v("modulus1"), body1__poisson=v("poisson1"), body1__radius=v("radius1"),
-        body1__hardness=v("hardness"),
-        body2__modulus=v("modulus2"), body2__poisson=v("poisson2"), body2__radius=v("radius2"),
-        body1__radius_y=v("radius_y1"), body2__radius_y=v("radius_y2"),
-        loading__g0=g0, loading__load=v("load"), loading__reference_length=v("reference_length"),
-        loading__mean_pressure=v("mean_pressure"), solver__memory_budget=v("memory_budget"),
-        loading__boundary=v("boundary"),
-        solver__name=v("solver"), solver__tol=v("tol"), solver__max_iter=v("max_iter"),
-        solver__workers=v("workers"),
-        input__pixel_size=v("pixel_size"), input__height_unit=v("height_unit"),
-        input__level=v("level"), input__dataset=v("dataset"), input__missing=v("missing"),
-        input__max_gap=v("max_gap"), input__resample=v("resample"),
-        input__length_unit=v("length_unit"), input__channel=v("channel"),
-        input__decimal=v("decimal"),
-        input__form=v("form"), input__lambda_c=v("lambda_c"), input__lambda_s=v("lambda_s"),
-        input__filter_ends=v("filter_ends"), input__despike=v("despike"),
-        stress__enabled=v("stress"), stress__depth=v("stress_depth"),
-        stress__points=v("stress_points"), stress__friction=v("friction"),
-        output__fields=v("fields"), output__compress=v("compress"),
-    )
+    out = {"loading__g0": g0}
+    for name, v in values.items():
+        if name in _SECTION_KEYS:
+            continue
+        out[_BY_NAME[name].dotted.replace(".", "__")] = _plain(v)
+    return out
 
 
 def build_run_config(config, flags, sections, every, all_sections):

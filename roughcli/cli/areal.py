@@ -59,7 +59,7 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
                              on_step_done=callback)
         ds = result.to_dataset()
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]))
+                          compress=bool(cfg.output.compress))
     except KeyboardInterrupt:
         fail(f"interrupted {'during the areal solve' if done[0] == 0 else 'during the sections'}"
              f"; no output written", EXIT_INTERRUPTED)
@@ -195,7 +195,7 @@ def areal_tables(ds):
             ("mean gap\n[mm]", "mean_gap", "{:.3e}"), ("g0\n[mm]", "g0", "{:.3e}"),
             ("edge\n[1]", "edge_load_share", "{:.2f}"), ("iter.", "iterations", "{}"),
             ("time\n[s]", "solve_time", "{:.2f}"), ("status", "status_message", "{}")]
-    hardness = a.get("hardness_MPa")
+    hardness = a.get("hardness1_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share of the map
         table.title += f", H = {float(hardness):.6g} MPa"
         cols.insert(4, ("plastic\n[%]", "plastic_fraction", "{:.3%}"))

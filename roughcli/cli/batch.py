@@ -22,54 +22,21 @@ from roughcli.cli._app import (
     stderr_console,
 )
 from roughcli.cli._options import (
-    AllSectionsOpt,
     ArealOpt,
-    BoundaryOpt,
-    ChannelOpt,
-    CompressOpt,
     ConfigOpt,
-    DatasetOpt,
     DebugOpt,
-    DecimalOpt,
-    DespikeOpt,
-    EveryOpt,
-    FilterEndsOpt,
     FormatOpt,
-    FormOpt,
-    HardnessOpt,
-    HeightUnitOpt,
     JsonAliasOpt,
-    LambdaCOpt,
-    LambdaSOpt,
-    LengthUnitOpt,
-    LevelOpt,
-    LoadOpt,
-    MaxGapOpt,
-    MaxIterOpt,
-    MeanPressureOpt,
-    MemoryBudgetOpt,
-    MissingOpt,
-    Modulus1Opt,
-    Modulus2Opt,
     OutputFormat,
     OverwriteOpt,
-    PixelSizeOpt,
-    Poisson1Opt,
-    Poisson2Opt,
     QuietOpt,
-    Radius1Opt,
-    Radius2Opt,
-    RadiusY1Opt,
-    RadiusY2Opt,
-    ReferenceLengthOpt,
-    ResampleOpt,
-    SolverOpt,
-    TolOpt,
+    RunValues,
     build_run_config,
     parse_g0,
     problem_flags,
     progress_callback,
     resolve_format,
+    run_options,
 )
 
 __all__ = ["batch", "batch_table"]
@@ -82,6 +49,7 @@ def _on_sigterm(signum, frame):
 
 
 @app.command()
+@run_options("batch")
 def batch(
     inputs: Annotated[list[str], typer.Argument(help="Height maps: paths, globs ('data/*.h5', quoted or not) or @list.txt (one path per line, # comments).",
                                                 show_default=False)],
@@ -89,50 +57,12 @@ def batch(
                                          show_default=False)],
     resume: Annotated[bool, typer.Option(help="Skip files already in the output (same name and SHA-256) and add the rest to it.")] = False,
     dask: Annotated[str | None, typer.Option(help="Run on Dask: 'local' (a LocalCluster of --workers processes) or a scheduler address, e.g. tcp://host:8786 (default: off, a local process pool).", show_default=False)] = None,
-    workers: Annotated[int | None, typer.Option(help="Processes (per file) for the local pool or --dask local (default: the machine's cores).", show_default=False)] = None,
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row), on every file (default: the config's, else every row).", show_default=False)] = None,
-    all_sections: AllSectionsOpt = False,
-    every: EveryOpt = None,
     config: ConfigOpt = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq of each file (default: auto).", show_default=False)] = None,
-    load: LoadOpt = None,
-    mean_pressure: MeanPressureOpt = None,
     loads: Annotated[str | None, typer.Option(help="Sweep every section over these loads in N/mm, as `sweep --loads` (1,2,5 or 1:100:log12): dimensions (file, section, step) (default: no sweep).", show_default=False)] = None,
     approaches: Annotated[str | None, typer.Option(help="Sweep every section over these rigid approaches g0 in mm, as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
-    reference_length: ReferenceLengthOpt = None,
-    boundary: BoundaryOpt = None,
-    modulus1: Modulus1Opt = None,
-    poisson1: Poisson1Opt = None,
-    radius1: Radius1Opt = None,
-    modulus2: Modulus2Opt = None,
-    poisson2: Poisson2Opt = None,
-    radius2: Radius2Opt = None,
-    hardness: HardnessOpt = None,
-    radius_y1: RadiusY1Opt = None,
-    radius_y2: RadiusY2Opt = None,
     areal: ArealOpt = False,
-    memory_budget: MemoryBudgetOpt = None,
-    solver: SolverOpt = None,
-    tol: TolOpt = None,
-    max_iter: MaxIterOpt = None,
-    pixel_size: PixelSizeOpt = None,
-    height_unit: HeightUnitOpt = None,
-    level: LevelOpt = None,
-    form: FormOpt = None,
-    lambda_c: LambdaCOpt = None,
-    lambda_s: LambdaSOpt = None,
-    filter_ends: FilterEndsOpt = None,
-    despike: DespikeOpt = None,
-    dataset: DatasetOpt = None,
-    missing: MissingOpt = None,
-    max_gap: MaxGapOpt = None,
-    resample: ResampleOpt = None,
-    length_unit: LengthUnitOpt = None,
-    decimal: DecimalOpt = None,
-    channel: ChannelOpt = None,
-    fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section (dimension 'point'; default: no).", show_default=False)] = None,
-    compress: CompressOpt = None,
+    run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any file could not be read or any section failed.")] = False,
@@ -146,6 +76,8 @@ def batch(
     """
     fmt = resolve_format(fmt, json_output)
     signal.signal(signal.SIGTERM, _on_sigterm)
+    load, g0, mean_pressure, fields, workers = run.load, run.g0, run.mean_pressure, run.fields, run.workers
+    sections, every, all_sections = run.sections, run.every, run.all_sections
     if areal:
         from roughcli.cli.areal import LOAD_WITH_AREAL
 
@@ -156,7 +88,7 @@ def batch(
         if sections is not None or every is not None or all_sections:
             fail("batch --areal does not compare sections: drop --sections/--every/--all-sections "
                  "(solve --areal --sections does, one file at a time)")
-    elif radius_y1 is not None or radius_y2 is not None:
+    elif run.radius_y1 is not None or run.radius_y2 is not None:
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
     given = [f for f, v in (("--g0 (mm)", g0), ("--load (N/mm)", load),
                             ("--mean-pressure (MPa)", mean_pressure)) if v is not None]
@@ -183,15 +115,7 @@ def batch(
         fail("give only one of --resume (add to the output) and --overwrite (start it anew)")
     if workers is not None and workers < 1:
         fail(f"--workers = {workers} must be at least 1")
-    flags = problem_flags(
-        g0=parse_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
-        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
-        poisson2=poisson2, radius2=radius2, hardness=hardness, solver=solver, tol=tol, max_iter=max_iter,
-        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
-        form=form, lambda_c=lambda_c, lambda_s=lambda_s, filter_ends=filter_ends, despike=despike,
-        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
-        length_unit=length_unit, decimal=decimal, channel=channel, fields=fields, compress=compress, mean_pressure=mean_pressure,
-        radius_y1=radius_y1, radius_y2=radius_y2, memory_budget=memory_budget)
+    flags = problem_flags(**run | {"g0": parse_g0(g0)})
     from roughcli.io.output import check_output_path, target_state, write_netcdf
     from roughcli.runs.batch import expand_inputs, require_dask, run_batch
 
@@ -209,7 +133,7 @@ def batch(
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     kwargs = dict(executor=executor, workers=workers, resume_from=output if resume else None,
                   command_line=command_line, **sweep_steps)
-    compress_out = bool(cfg["output.compress"])
+    compress_out = cfg.output.compress
     if areal:
         from roughcli.runs.areal import run_areal_batch
 

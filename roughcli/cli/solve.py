@@ -26,57 +26,20 @@ from roughcli.cli._app import (
     stderr_console,
 )
 from roughcli.cli._options import (
-    AllSectionsOpt,
     ArealOpt,
-    BoundaryOpt,
-    ChannelOpt,
-    CompressOpt,
     ConfigOpt,
-    DatasetOpt,
     DebugOpt,
-    DecimalOpt,
-    DespikeOpt,
-    EveryOpt,
-    FilterEndsOpt,
     FormatOpt,
-    FormOpt,
-    FrictionOpt,
-    HardnessOpt,
-    HeightUnitOpt,
-    LambdaCOpt,
-    LambdaSOpt,
-    LengthUnitOpt,
-    LevelOpt,
-    LoadOpt,
-    MaxGapOpt,
-    MaxIterOpt,
-    MeanPressureOpt,
-    MemoryBudgetOpt,
-    MissingOpt,
-    Modulus1Opt,
-    Modulus2Opt,
     OutputFormat,
     OverwriteOpt,
-    PixelSizeOpt,
-    Poisson1Opt,
-    Poisson2Opt,
     QuietOpt,
-    Radius1Opt,
-    Radius2Opt,
-    RadiusY1Opt,
-    RadiusY2Opt,
-    ReferenceLengthOpt,
-    ResampleOpt,
-    SolverOpt,
-    StressDepthOpt,
-    StressOpt,
-    StressPointsOpt,
-    TolOpt,
+    RunValues,
     build_run_config,
     parse_g0,
     problem_flags,
     progress_callback,
     resolve_format,
+    run_options,
 )
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
@@ -96,56 +59,15 @@ class SummaryFormat(str, Enum):
 
 
 @app.command()
+@run_options("solve")
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else every row).", show_default=False)] = None,
-    all_sections: AllSectionsOpt = False,
-    every: EveryOpt = None,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file (default: <input stem>.contact.nc in the current folder).", show_default=False)] = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Rigid approach in mm (displacement control), or 'auto' = 0.2 Sq (default: auto).", show_default=False)] = None,
-    load: LoadOpt = None,
-    mean_pressure: MeanPressureOpt = None,
-    reference_length: ReferenceLengthOpt = None,
-    boundary: BoundaryOpt = None,
-    modulus1: Modulus1Opt = None,
-    poisson1: Poisson1Opt = None,
-    radius1: Radius1Opt = None,
-    modulus2: Modulus2Opt = None,
-    poisson2: Poisson2Opt = None,
-    radius2: Radius2Opt = None,
-    hardness: HardnessOpt = None,
-    radius_y1: RadiusY1Opt = None,
-    radius_y2: RadiusY2Opt = None,
     areal: ArealOpt = False,
-    memory_budget: MemoryBudgetOpt = None,
-    solver: SolverOpt = None,
-    tol: TolOpt = None,
-    max_iter: MaxIterOpt = None,
-    workers: Annotated[int | None, typer.Option(help="Processes for sections (default: 1 for small fast-solver jobs, else the machine's cores).", show_default=False)] = None,
-    pixel_size: PixelSizeOpt = None,
-    height_unit: HeightUnitOpt = None,
-    level: LevelOpt = None,
-    form: FormOpt = None,
-    lambda_c: LambdaCOpt = None,
-    lambda_s: LambdaSOpt = None,
-    filter_ends: FilterEndsOpt = None,
-    despike: DespikeOpt = None,
-    stress: StressOpt = None,
-    stress_depth: StressDepthOpt = None,
-    stress_points: StressPointsOpt = None,
-    friction: FrictionOpt = None,
-    dataset: DatasetOpt = None,
-    missing: MissingOpt = None,
-    max_gap: MaxGapOpt = None,
-    resample: ResampleOpt = None,
-    length_unit: LengthUnitOpt = None,
-    decimal: DecimalOpt = None,
-    channel: ChannelOpt = None,
-    fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section (default: no).", show_default=False)] = None,
-    compress: CompressOpt = None,
+    run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: FormatOpt = OutputFormat.table,
     summary: Annotated[SummaryFormat | None, typer.Option(hidden=True, help="Old spelling of --format (none: no table).")] = None,
     json_output: Annotated[bool, typer.Option("--json", hidden=True, help="Same as --format json.")] = False,
@@ -163,17 +85,10 @@ def solve(
         summary = SummaryFormat(summary)
     else:
         summary = SummaryFormat(resolve_format(fmt, json_output).value)
-    flags = problem_flags(
-        g0=parse_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
-        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
-        poisson2=poisson2, radius2=radius2, hardness=hardness, solver=solver, tol=tol, max_iter=max_iter,
-        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
-        form=form, lambda_c=lambda_c, lambda_s=lambda_s, filter_ends=filter_ends, despike=despike,
-        stress=stress, stress_depth=stress_depth, stress_points=stress_points, friction=friction,
-        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
-        length_unit=length_unit, decimal=decimal, channel=channel, fields=fields, compress=compress, mean_pressure=mean_pressure,
-        radius_y1=radius_y1, radius_y2=radius_y2, memory_budget=memory_budget)
-    if not areal and (radius_y1 is not None or radius_y2 is not None):
+    flags = problem_flags(**run | {"g0": parse_g0(run.g0)})
+    load, g0, mean_pressure = run.load, run.g0, run.mean_pressure
+    sections, every, all_sections = run.sections, run.every, run.all_sections
+    if not areal and (run.radius_y1 is not None or run.radius_y2 is not None):
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
     if areal and load is not None:
         from roughcli.cli.areal import LOAD_WITH_AREAL
@@ -230,7 +145,7 @@ def solve(
             result = guarded(debug, run, input, cfg, on_section_done=callback,
                              command_line=command_line, prepared=prep)
         written = guarded(debug, write_netcdf, result.dataset, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]), expect=out_state)
+                          compress=cfg.output.compress, expect=out_state)
     except KeyboardInterrupt:
         fail(f"interrupted after {done[0]} of {total} sections; no output written",
              EXIT_INTERRUPTED)

@@ -26,47 +26,16 @@ from roughcli.cli._app import (
     stderr_console,
 )
 from roughcli.cli._options import (
-    AllSectionsOpt,
     ArealOpt,
-    BoundaryOpt,
-    ChannelOpt,
-    CompressOpt,
     ConfigOpt,
-    DatasetOpt,
     DebugOpt,
-    DecimalOpt,
-    DespikeOpt,
-    EveryOpt,
-    FilterEndsOpt,
-    FormOpt,
-    HardnessOpt,
-    HeightUnitOpt,
-    LambdaCOpt,
-    LambdaSOpt,
-    LengthUnitOpt,
-    LevelOpt,
-    MaxGapOpt,
-    MaxIterOpt,
-    MemoryBudgetOpt,
-    MissingOpt,
-    Modulus1Opt,
-    Modulus2Opt,
     OverwriteOpt,
-    PixelSizeOpt,
-    Poisson1Opt,
-    Poisson2Opt,
     QuietOpt,
-    Radius1Opt,
-    Radius2Opt,
-    RadiusY1Opt,
-    RadiusY2Opt,
-    ReferenceLengthOpt,
-    ResampleOpt,
-    SolverOpt,
-    TolOpt,
+    RunValues,
     build_run_config,
     problem_flags,
     progress_callback,
+    run_options,
 )
 
 __all__ = ["sweep", "parse_steps", "CurveFormat", "curves_table", "print_curves",
@@ -128,50 +97,17 @@ def _number(text: str, option: str) -> float:
 
 
 @app.command()
+@run_options("sweep")
 def sweep(
     input: Annotated[Path, typer.Argument(help="Height map or profile (as for solve).", show_default=False)],
     loads: Annotated[str | None, typer.Option(help="Loads in N/mm (load control): 1,2,5,10 or a range 1:100:log12 / 0:50:lin6 (no default: give --loads or --approaches).")] = None,
     approaches: Annotated[str | None, typer.Option(help="Rigid approaches g0 in mm (displacement control), same forms as --loads; needs L < 4 l (SPEC Sec. 4; no default).")] = None,
     mean_pressures: Annotated[str | None, typer.Option(help="--areal: mean pressures in MPa (load control, force = pbar x map area), same forms as --loads (e.g. 1:100:log12; no default).")] = None,
     areal: ArealOpt = False,
-    radius_y1: RadiusY1Opt = None,
-    radius_y2: RadiusY2Opt = None,
-    memory_budget: MemoryBudgetOpt = None,
-    form: FormOpt = None,
-    lambda_c: LambdaCOpt = None,
-    lambda_s: LambdaSOpt = None,
-    filter_ends: FilterEndsOpt = None,
-    despike: DespikeOpt = None,
-    decimal: DecimalOpt = None,
-    channel: ChannelOpt = None,
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: every row).")] = None,
-    all_sections: AllSectionsOpt = False,
-    every: EveryOpt = None,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF file (default: <input stem>.sweep.nc in the current folder).")] = None,
     overwrite: OverwriteOpt = False,
-    reference_length: ReferenceLengthOpt = None,
-    boundary: BoundaryOpt = None,
-    modulus1: Modulus1Opt = None,
-    poisson1: Poisson1Opt = None,
-    radius1: Radius1Opt = None,
-    modulus2: Modulus2Opt = None,
-    poisson2: Poisson2Opt = None,
-    radius2: Radius2Opt = None,
-    hardness: HardnessOpt = None,
-    solver: SolverOpt = None,
-    tol: TolOpt = None,
-    max_iter: MaxIterOpt = None,
-    workers: Annotated[int | None, typer.Option(help="Processes for sections (default: the machine's cores for large jobs).")] = None,
-    pixel_size: PixelSizeOpt = None,
-    height_unit: HeightUnitOpt = None,
-    level: LevelOpt = None,
-    dataset: DatasetOpt = None,
-    missing: MissingOpt = None,
-    max_gap: MaxGapOpt = None,
-    resample: ResampleOpt = None,
-    length_unit: LengthUnitOpt = None,
-    compress: CompressOpt = None,
+    run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: Annotated[CurveFormat, typer.Option("--format", "-f", help="table (stderr), csv or json (stdout) summary of the curves.")] = CurveFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any step of any section failed.")] = False,
     quiet: QuietOpt = False,
@@ -179,12 +115,13 @@ def sweep(
 ):
     """Solve chosen sections for a sequence of loads or approaches; write the contact curves."""
     signal.signal(signal.SIGTERM, _on_sigterm)
+    sections, every, all_sections = run.sections, run.every, run.all_sections
     if areal and loads is not None:
         fail(LOADS_WITH_AREAL)
     if not areal and mean_pressures is not None:
         fail("--mean-pressures is the areal sweep's loading: add --areal, or give --loads "
              "(N/mm) for sections")
-    if not areal and (radius_y1 is not None or radius_y2 is not None):
+    if not areal and (run.radius_y1 is not None or run.radius_y2 is not None):
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or "
              "drop them")
     if areal:
@@ -205,16 +142,7 @@ def sweep(
         steps = parse_steps(given, option)
     except typer.BadParameter as exc:
         fail(str(exc))
-    flags = problem_flags(
-        g0=None, load=None, reference_length=reference_length, boundary=boundary,
-        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
-        poisson2=poisson2, radius2=radius2, hardness=hardness, solver=solver, tol=tol, max_iter=max_iter,
-        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
-        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
-        length_unit=length_unit, fields=None, compress=compress, radius_y1=radius_y1,
-        radius_y2=radius_y2, memory_budget=memory_budget, form=form, lambda_c=lambda_c,
-        lambda_s=lambda_s, filter_ends=filter_ends, despike=despike, decimal=decimal,
-        channel=channel)
+    flags = problem_flags(**run)
     cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,
@@ -249,11 +177,11 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
     prep = read_input(debug, prepare, input, cfg, control, step_values)
     done = [0]
     if areal:
-        total, compress = len(step_values), bool(prep.base.config["output.compress"])
+        total, compress = len(step_values), prep.base.config.output.compress
         kwargs = ({"mean_pressures": step_values} if control == "load"
                   else {"approaches": step_values})
     else:
-        total, compress = len(prep.rows) * len(step_values), bool(prep.config["output.compress"])
+        total, compress = len(prep.rows) * len(step_values), prep.config.output.compress
         kwargs = {"loads": step_values} if control == "load" else {"approaches": step_values}
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:

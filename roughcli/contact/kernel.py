@@ -49,11 +49,17 @@ def contact_modulus(modulus1: float, poisson1: float, modulus2: float, poisson2:
     Returns
     -------
     float [MPa]
-        E' (Johnson's E* is E'/2). Steel on steel (210 GPa, 0.3) gives 230 769 MPa.
+        E' (Johnson's E* is E'/2). Steel on steel (210 GPa, 0.3) gives 230 769 MPa. A
+        rigid body (modulus inf) adds no compliance: a rigid flat on E1 gives
+        2 E1 / (1 - nu1^2).
     """
     for name, value in (("modulus1", modulus1), ("modulus2", modulus2)):
-        if not (math.isfinite(value) and value > 0):
-            raise ParameterError(f"`{name}` must be a positive Young's modulus in Pa, got {value!r}")
+        if not (value > 0) or math.isnan(value):
+            raise ParameterError(f"`{name}` must be a positive Young's modulus in Pa (inf: "
+                                 f"rigid), got {value!r}")
+    if math.isinf(modulus1) and math.isinf(modulus2):
+        raise ParameterError("`modulus1` and `modulus2` are both inf: two rigid bodies have "
+                             "no contact modulus")
     for name, value in (("poisson1", poisson1), ("poisson2", poisson2)):
         if not (math.isfinite(value) and -1.0 < value < 0.5):
             raise ParameterError(f"`{name}` must lie in (-1, 0.5), got {value!r}")

@@ -42,8 +42,9 @@ from roughcli.contact.gap import reduced_radius
 from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import ReadOptions, read_heightmap, reader_for
 from roughcli.results.areal import ArealResult, SectionComparison, areal_result
+from roughcli.results.attrs import areal_attrs as results_areal_attrs
 from roughcli.runs.conditioning import filter_map
-from roughcli.runs.pipeline import PreparedRun, prepare, run_attrs, solve_sections
+from roughcli.runs.pipeline import PreparedRun, prepare, solve_sections
 from roughcli.surface.sections import SectionChoice, choose_rows
 
 __all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "PreparedAreal", "memory_estimate",
@@ -248,55 +249,8 @@ def _solve_sections(prep: PreparedAreal, workers, on_done):
 
 
 def areal_attrs(prep: PreparedAreal, command_line: str | None, solver: str) -> dict:
-    """Global attributes: the section mode's run attributes, then the areal ones."""
-    cfg = prep.base.config
-    attrs = run_attrs(prep.base, command_line)
-    for key in ("contact_set", "g0_rule", "load_N_per_mm", "reference_length_mm",
-                "reference_length_source", "solver", "solver_max_iter"):
-        attrs.pop(key, None)
-    hm = prep.base.heightmap
-    attrs.update({
-        "title": "roughcontact: areal (3D) elastic contact of a rough surface",
-        "mode": "areal",
-        "references": "Love (1929) doi:10.1098/rsta.1929.0009; Liu, Wang, Liu (2000) "
-                      "doi:10.1016/S0043-1648(00)00427-0; Polonsky & Keer (1999) "
-                      "doi:10.1016/S0043-1648(99)00113-1",
-        "control": "load" if prep.force is not None else "displacement",
-        "g0_mm": prep.g0 if prep.g0 is not None else "solved (load control)",
-        "g0_rule": (prep.base.g0_rule if prep.force is None else "solved (load control)"),
-        "mean_pressure_MPa": (prep.mean_pressure if prep.mean_pressure is not None
-                              else "n/a (displacement control)"),
-        "force_N": prep.force if prep.force is not None else "n/a (displacement control)",
-        "map_area_mm2": hm.nx * hm.dx * hm.ny * hm.dy,
-        "radius_y1_mm": str(cfg["body1.radius_y"]),
-        "radius_y2_mm": str(cfg["body2.radius_y"]),
-        "reduced_radius_x_mm": str(prep.radius_x),
-        "reduced_radius_y_mm": str(prep.radius_y),
-        "geometry": "gap = g0 + x^2/(2 Rx) + y^2/(2 Ry) - (z - z_ref), x and y from the map "
-                    "centre; the y coordinate is from the first row, as for sections",
-        "areal_solver": solver,
-        "areal_kernel": "Love's cell kernel; free: zero-padded 2nx x 2ny FFT (DC-FFT); "
-                        "periodic: symbol 4 / (E' |q|)",
-        "hardness_MPa": (cfg.get("body1.hardness") if cfg.get("body1.hardness") is not None
-                         else "none (elastic)"),
-        "solver_max_iter": cfg["solver.max_iter"] if cfg["solver.max_iter"] else "default",
-        "memory_budget_MiB": float(cfg["solver.memory_budget"]),
-        "memory_estimate_MiB": prep.memory_estimate_mib,
-        "contact_set": "nodes with p > 0 exactly (exact complementarity)",
-        "edge_load_window": 0.1,
-        "edge_load_threshold": AREAL_EDGE_THRESHOLD,
-    })
-    if prep.section_rows.size:
-        attrs.update({
-            "section_solver": cfg["solver.name"],
-            "section_loading": ("load control: each section carries mean pressure x its "
-                                "length" if prep.force is not None else
-                                "displacement control: the areal gap's rigid approach on "
-                                "the row, g0 + yc^2 / (2 Ry)"),
-            "section_reference_length_mm": prep.base.reference_length,
-            "section_reference_length_source": prep.base.reference_length_source,
-        })
-    return attrs
+    """Global attributes (:func:`roughcli.results.attrs.areal_attrs`)."""
+    return results_areal_attrs(prep, command_line, solver, edge_threshold=AREAL_EDGE_THRESHOLD)
 
 
 def run_areal(prep: PreparedAreal, *, command_line: str | None = None,

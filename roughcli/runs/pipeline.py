@@ -10,17 +10,15 @@ import contextlib
 import math
 import multiprocessing
 import os
-import sys
 from dataclasses import dataclass, replace
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from roughcli._version import __version__
 from roughcli.config import RunConfig
-from roughcli.contact.gap import gap_shape, reduced_radius, section_x
-from roughcli.contact.kernel import InfluenceOperator, contact_modulus
+from roughcli.contact.gap import gap_shape, section_x
+from roughcli.contact.kernel import InfluenceOperator
+from roughcli.contact.setup import section_setup
 from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import (
     BLOCK_VALUES,
@@ -31,6 +29,7 @@ from roughcli.io import (
     reader_for,
 )
 from roughcli.io.hashing import file_sha256
+from roughcli.results.attrs import edge_attrs, run_attrs
 from roughcli.results.sections import (
     STRESS_FIELDS,
     STRESS_SCALARS,
@@ -48,7 +47,7 @@ from roughcli.surface.sections import SectionChoice, choose_rows
 
 __all__ = ["PreparedRun", "prepare", "solve_sections", "run", "RunResult", "file_sha256",
            "build_solver", "section_inputs", "sections_memory", "check_request",
-           "check_pass", "MAX_PASS_POINTS"]
+           "check_pass", "MAX_PASS_POINTS", "run_attrs", "edge_attrs"]
 
 #: Process baseline of a CLI solve: Python, numpy, scipy, xarray, h5py [MiB].
 MEMORY_BASE_MIB = 200.0
@@ -146,15 +145,15 @@ class RunResult:
 
 
 def _read_options(cfg: RunConfig) -> ReadOptions:
-    return ReadOptions(pixel_size=cfg["input.pixel_size"], height_unit=cfg["input.height_unit"],
-                       dataset=cfg["input.dataset"], length_unit=cfg["input.length_unit"],
-                       resample=bool(cfg["input.resample"]), channel=cfg["input.channel"],
-                       decimal=cfg["input.decimal"])
+    return ReadOptions(pixel_size=cfg.input.pixel_size, height_unit=cfg.input.height_unit,
+                       dataset=cfg.input.dataset, length_unit=cfg.input.length_unit,
+                       resample=bool(cfg.input.resample), channel=cfg.input.channel,
+                       decimal=cfg.input.decimal)
 
 
 def _section_choice(cfg: RunConfig) -> SectionChoice:
-    return SectionChoice(positions=cfg["sections.positions"], every=cfg["sections.every"],
-                         all=bool(cfg["sections.all"]))
+    return SectionChoice(positions=cfg.sections.positions, every=cfg.sections.every,
+                         all=bool(cfg.sections.all))
 
 
 def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> PreparedRun:
@@ -181,10 +180,10 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
         raise InputFormatError(f"{path.name!r}: a section needs at least 2 points, got {hm.nx}")
     rows = choose_rows(_section_choice(cfg), hm.ny, hm.dy)
     if sections_memory_check:
-        check_request(path.name, hm.full_shape, rows.size, cfg["solver.memory_budget"])
+        check_request(path.name, hm.full_shape, rows.size, cfg.solver.memory_budget)
     else:  # the caller (the areal mode) checked its own, larger, estimate
         check_pass(path.name, hm.full_shape)
-    level = cfg["input.level"]
+    level = cfg.input.level
     # Bounded blocks: tiles in both directions, or whole rows (as few as fit) for
     # --level rows, whose row means need them.
     partial = hm.rows is not None and not in_memory
@@ -194,7 +193,7 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
         blocks = iter_row_blocks(path, options)
     else:
         blocks = iter_blocks(path, options)
-    form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg["input.form"])
+    form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg.input.form)
     if partial:  # partial read: the form came from a chunked pass; read the rows
         hm = read_heightmap(path, options, rows=rows)
     if hm.rows is None and hm.heights.shape[0] > 1:  # keep only the chosen rows
@@ -206,9 +205,9 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     # the missing-data policy raises here ("error"), before any solve
     cond = condition_sections(
         form, rows, hm.heights[idx], hm.valid_mask[idx], dx=hm.dx, dy=hm.dy, level=level,
-        missing=cfg["input.missing"], max_gap=cfg["input.max_gap"],
-        despike_sigma=cfg["input.despike"], lambda_c=cfg["input.lambda_c"],
-        lambda_s=cfg["input.lambda_s"], ends=cfg["input.filter_ends"])
+        missing=cfg.input.missing, max_gap=cfg.input.max_gap,
+        despike_sigma=cfg.input.despike, lambda_c=cfg.input.lambda_c,
+        lambda_s=cfg.input.lambda_s, ends=cfg.input.filter_ends)
     missing = cond.missing
     a, b = cond.x_range
     if (a, b) != (0, hm.nx):  # --filter-ends discard: every section is cut to the kept range
@@ -216,35 +215,12 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
                        valid=None if hm.valid is None else hm.valid[:, a:b], rows=hm.rows,
                        full_shape=(hm.full_shape[0], b - a), metadata=hm.metadata,
                        source=hm.source)
-    filtered = cfg["input.lambda_c"] is not None or cfg["input.lambda_s"] is not None
-    e_prime = contact_modulus(cfg["body1.modulus"], cfg["body1.poisson"],
-                              cfg["body2.modulus"], cfg["body2.poisson"])
-    radius = reduced_radius(cfg["body1.radius"], cfg["body2.radius"])
-    load = cfg["loading.load"]
-    if cfg.get("loading.mean_pressure") is not None:  # a section of length L carries pbar L
-        load = float(cfg["loading.mean_pressure"]) * hm.nx * hm.dx
-    g0 = cfg["loading.g0"]
-    g0_rule = "given"
-    sq = cond.sq if filtered else form.sq
-    if load is None and g0 == "auto":
-        if not (math.isfinite(sq) and sq > 0):
-            raise ParameterError("g0 = auto needs a rough surface (Sq > 0): give --g0 or --load")
-        g0 = 0.2 * sq
-        g0_rule = ("auto: 0.2 x Sq of the filtered sections" if filtered else
-                   "auto: 0.2 x Sq of the form-removed map (paper Sec. 3.2)")
-    length = hm.nx * hm.dx
-    ref_len = cfg["loading.reference_length"]
-    ref_source = "given"
-    if ref_len is None:
-        if load is not None and length >= 4.0:
-            ref_len = float(length)  # any l > L/4 keeps K positive definite (SPEC Sec. 4)
-            ref_source = "auto: section length (load control; pressure does not depend on l)"
-        else:
-            ref_len = 1.0
-            ref_source = "default (paper's convention, 1 mm)"
-    return PreparedRun(cfg, path, hm, rows, form, e_prime, radius, float(ref_len),
-                       ref_source, None if g0 is None else float(g0), load, g0_rule, missing,
-                       cond.spikes, cond.x_range, cond.full_kernel_range, float(sq))
+    sq = cond.sq if cfg.input.filtered else form.sq
+    setup = section_setup(cfg, nx=hm.nx, dx=hm.dx, sq=sq)
+    return PreparedRun(cfg, path, hm, rows, form, setup.contact_modulus, setup.radius,
+                       setup.reference_length, setup.reference_length_source, setup.g0,
+                       setup.load, setup.g0_rule, missing, cond.spikes, cond.x_range,
+                       cond.full_kernel_range, float(sq))
 
 
 def _partial(path) -> bool:
@@ -265,10 +241,10 @@ def build_solver(prep: PreparedRun):
     """The solver of the run's grid (K built once), as every section of ``solve`` uses."""
     cfg = prep.config
     op = InfluenceOperator(prep.heightmap.nx, prep.heightmap.dx, prep.contact_modulus,
-                           prep.reference_length, cfg["loading.boundary"])
-    return make_solver(op, cfg["solver.name"], tol=cfg["solver.tol"],
-                       max_iter=cfg["solver.max_iter"], load_control=prep.load is not None,
-                       hardness=cfg["body1.hardness"])
+                           prep.reference_length, cfg.loading.boundary)
+    return make_solver(op, cfg.solver.name, tol=cfg.solver.tol,
+                       max_iter=cfg.solver.max_iter, load_control=prep.load is not None,
+                       hardness=cfg.body1.hardness)
 
 
 def section_inputs(prep: PreparedRun, k: int):
@@ -282,7 +258,7 @@ def section_inputs(prep: PreparedRun, k: int):
 def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
     y = k * prep.heightmap.dy if prep.heightmap.ny > 1 else 0.0
     fill = prep.missing[k]
-    keep = bool(prep.config["output.fields"])
+    keep = bool(prep.config.output.fields)
     if fill.skip:  # mostly invalid, or a gap too long to bridge: recorded, not solved
         finite = fill.heights[np.isfinite(fill.heights)]
         peak = float(finite.max()) if finite.size else math.nan
@@ -293,8 +269,8 @@ def _solve_one(prep: PreparedRun, solver, k: int) -> SectionResult:
     x, levelled, gap = section_inputs(prep, k)
     solution = solver(gap, g0=prep.g0, load=prep.load)
     res = section_result(k, y, x, levelled, gap, solution, filled_points=fill.n_filled,
-                         keep_arrays=keep, boundary=prep.config["loading.boundary"])
-    stress = {"pressure": solution.pressure} if prep.config["stress.enabled"] and res.success else {}
+                         keep_arrays=keep, boundary=prep.config.loading.boundary)
+    stress = {"pressure": solution.pressure} if prep.config.stress.enabled and res.success else {}
     return replace(res, despiked_points=prep.spikes[k], stress=stress)
 
 
@@ -306,24 +282,24 @@ def stress_depths(prep: PreparedRun, sections: list[SectionResult]) -> np.ndarra
     from roughcli.contact.stress import default_stress_depth, depth_grid
 
     cfg = prep.config
-    depth = cfg["stress.depth"]
+    depth = cfg.stress.depth
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
     if depth is None:
         loaded = [default_stress_depth(x, s.stress["pressure"]) for s in sections
                   if "pressure" in s.stress and np.any(s.stress["pressure"] > 0)]
         depth = max(loaded) if loaded else float(x[-1] - x[0]) / 4.0
-    return depth_grid(float(depth), int(cfg["stress.points"]))
+    return depth_grid(float(depth), int(cfg.stress.points))
 
 
 def _stress_one(prep: PreparedRun, pressure, depths) -> dict:
     from roughcli.contact.stress import subsurface_stress
 
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
-    field = subsurface_stress(x, pressure, depths, poisson=prep.config["body1.poisson"],
-                              friction=prep.config["stress.friction"])
+    field = subsurface_stress(x, pressure, depths, poisson=prep.config.body1.poisson,
+                              friction=prep.config.stress.friction)
     m = field.maxima()
     out = {name: getattr(m, name) for name in STRESS_SCALARS}
-    if prep.config["output.fields"]:
+    if prep.config.output.fields:
         out.update({name: getattr(field, name) for name in STRESS_FIELDS}, depth=depths)
     return out
 
@@ -335,7 +311,7 @@ def _worker_stress(item) -> dict:
 
 def _with_stress(prep, sections, mapper) -> list[SectionResult]:
     """Replace each section's pressure by its stress maxima (and fields); NaN if failed."""
-    if not prep.config["stress.enabled"]:
+    if not prep.config.stress.enabled:
         return sections
     depths = stress_depths(prep, sections)
     todo = [i for i, s in enumerate(sections) if "pressure" in s.stress]
@@ -374,7 +350,7 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
     if workers is None:
         # Starting a worker process costs ~0.5 s (imports + K); the fast solver does a
         # 702 x 702 map in about a second on one core, so small jobs stay in-process.
-        small = prep.config["solver.name"] == "fast" and len(rows) * prep.heightmap.nx < FAST_SERIAL_POINTS
+        small = prep.config.solver.name == "fast" and len(rows) * prep.heightmap.nx < FAST_SERIAL_POINTS
         workers = 1 if small else default_workers()
     workers = int(workers)
     workers = max(1, min(workers, len(rows)))
@@ -407,134 +383,11 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
                             lambda items: list(pool.imap(_worker_stress, items, chunksize=chunk)))
 
 
-def edge_attrs(sections: list[SectionResult]) -> dict:
-    """Global attributes of the edge-loading check (SPEC-free heuristic, roughcli.contact.edge)."""
-    from roughcli.contact.edge import DEFAULT_WINDOW, default_threshold, edge_warning
-
-    shares = [(s.y, s.edge_load_share) for s in sections if math.isfinite(s.edge_load_share)]
-    flagged = [y for y, share in shares if edge_warning(share) is not None]
-    worst = max((share for _, share in shares), default=math.nan)
-    return {
-        "edge_load_window": DEFAULT_WINDOW,
-        "edge_load_threshold": default_threshold(),
-        "edge_load_sections": ", ".join(f"{y:.6g}" for y in flagged) or "none",
-        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
-    }
-
-
-def run_attrs(prep: PreparedRun, command_line: str | None = None) -> dict:
-    """Global attributes: how the file was made, every parameter, the inputs."""
-    cfg = prep.config
-    hm = prep.heightmap
-    now = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    cmd = command_line if command_line is not None else " ".join(sys.argv)
-    attrs = {
-        "title": "roughcontact: elastic contact of rough-surface sections (plane strain)",
-        "Conventions": "CF-1.8",
-        "source": f"roughcontact {__version__}",
-        "history": f"{now}: {cmd}",
-        "references": "Quintana Castillo, Luersen, Profito: Determination of contact pressure "
-                      "distribution on frictionless rough surfaces using an optimisation "
-                      "approach: a one-dimensional study",
-        "input_file": str(prep.path),
-        "input_sha256": (file_sha256(prep.path) if prep.path.is_file()
-                         else "n/a (in-memory height map)"),
-        "input_format": hm.metadata.get("format", ""),
-        "input_height_unit": hm.metadata.get("height_unit", ""),
-        "input_shape": f"{hm.ny} x {hm.nx}",
-        "pixel_size_x_mm": hm.dx,
-        "pixel_size_y_mm": hm.dy if np.isfinite(hm.dy) else "n/a (single profile)",
-        "levelling": cfg["input.level"],
-        "missing_policy": cfg["input.missing"],
-        "missing_max_gap_points": cfg["input.max_gap"],
-        **form_attrs(prep),
-        "modulus1_Pa": cfg["body1.modulus"],
-        "poisson1": cfg["body1.poisson"],
-        "radius1_mm": str(cfg["body1.radius"]),
-        "hardness1_MPa": (cfg["body1.hardness"] if cfg["body1.hardness"] is not None
-                          else "none (elastic)"),
-        "modulus2_Pa": cfg["body2.modulus"],
-        "poisson2": cfg["body2.poisson"],
-        "radius2_mm": str(cfg["body2.radius"]),
-        "contact_modulus_MPa": prep.contact_modulus,
-        "reduced_radius_mm": str(prep.radius),
-        "control": "load" if prep.load is not None else "displacement",
-        "g0_mm": prep.g0 if prep.g0 is not None else "solved per section",
-        "g0_rule": prep.g0_rule if prep.load is None else "solved (load control)",
-        "load_N_per_mm": prep.load if prep.load is not None else "n/a (displacement control)",
-        "mean_pressure_MPa": (cfg.get("loading.mean_pressure")
-                              if cfg.get("loading.mean_pressure") is not None
-                              else "n/a (not given)"),
-        "reference_length_mm": prep.reference_length,
-        "reference_length_source": prep.reference_length_source,
-        "boundary": cfg["loading.boundary"],
-        "solver": cfg["solver.name"],
-        "solver_tol": cfg["solver.tol"],
-        "solver_max_iter": cfg["solver.max_iter"] if cfg["solver.max_iter"] else "default",
-        **stress_attrs(cfg),
-        "contact_set": "nodes with p > 0 exactly (exact complementarity; half-width is the "
-                       "half-extent of those nodes)",
-    }
-    if hm.metadata.get("dataset"):
-        attrs["input_dataset"] = hm.metadata["dataset"]
-    return attrs
-
-
-def stress_attrs(cfg: RunConfig) -> dict:
-    """Global attributes of the subsurface stress (none without --stress)."""
-    if not cfg["stress.enabled"]:
-        return {}
-    return {"stress": "plane-strain half-space stresses in body 1 under each solved section, "
-                      "superposed strip solutions (SPEC Sec. 11)",
-            "stress_depth_mm": cfg["stress.depth"] if cfg["stress.depth"] is not None
-            else "auto: 3 x the widest contact half-width of the run (length / 4 without contact)",
-            "stress_points": cfg["stress.points"], "friction": cfg["stress.friction"],
-            "stress_poisson": cfg["body1.poisson"]}
-
-
-def form_attrs(prep: PreparedRun) -> dict:
-    """Global attributes of the reference form, the despiking and the filter."""
-    cfg, f, hm = prep.config, prep.form, prep.heightmap
-    p = f.parameters
-    lc, ls = cfg["input.lambda_c"], cfg["input.lambda_s"]
-    out = {
-        "form": f.kind,
-        "form_rule": "--level rows: row means removed, then --form" if cfg["input.level"] == "rows"
-        else ("--level none: nothing removed" if f.kind == "none" and cfg["input.level"] == "none"
-              else ("--level mean: the mean height" if cfg["input.level"] == "mean"
-                    else "--form, fitted to every valid point of the map")),
-        "form_radius_mm": f.radius if math.isfinite(f.radius) else "n/a",
-        "form_terms": ", ".join(f.terms) or "none",
-        "form_coefficients_mm": ", ".join(f"{c:.17g}" for c in f.coefficients) or "none",
-        "levelling_offset_mm": p.get("offset", 0.0),
-        "levelling_slope_x": p.get("slope_x", 0.0),
-        "levelling_slope_y": p.get("slope_y", 0.0),
-        "form_sq_mm": f.sq,
-        "sq_mm": prep.sq,
-        "despike_sigma": cfg["input.despike"] if cfg["input.despike"] is not None else "off",
-        "filter": ("ISO 16610-21 Gaussian profile filter along x of each section"
-                   if lc is not None or ls is not None else "none"),
-        "lambda_c_mm": lc if lc is not None else "none",
-        "lambda_s_mm": ls if ls is not None else "none",
-    }
-    if lc is not None or ls is not None:
-        a, b = prep.x_range
-        out["filter_ends"] = cfg["input.filter_ends"]
-        out["filter_x_range_mm"] = (f"{a * hm.dx:.9g} to {(a + hm.nx - 1) * hm.dx:.9g} "
-                                    f"(from the map's first column; {hm.nx} points solved)")
-        if prep.full_kernel_range is not None and cfg["input.filter_ends"] == "renormalise":
-            c, d = prep.full_kernel_range
-            out["filter_end_correction"] = (
-                f"ISO 16610-28 renormalised weighting outside x = {c * hm.dx:.9g} to "
-                f"{(d - 1) * hm.dx:.9g} mm")
-    return out
-
-
 def run(path, cfg: RunConfig, *, on_section_done=None, command_line: str | None = None,
         prepared: PreparedRun | None = None) -> RunResult:
     """Read, solve every chosen section, and build the result dataset (not written)."""
     prep = prepared or prepare(path, cfg)
-    sections = solve_sections(prep, workers=cfg["solver.workers"],
+    sections = solve_sections(prep, workers=cfg.solver.workers,
                               on_section_done=on_section_done)
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
     attrs = run_attrs(prep, command_line) | edge_attrs(sections)

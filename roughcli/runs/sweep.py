@@ -22,6 +22,7 @@ import numpy as np
 
 from roughcli.config import RunConfig
 from roughcli.errors import ParameterError, SolverError
+from roughcli.results.attrs import sweep_attrs
 from roughcli.results.curves import (
     failed_step,
     fd_check,
@@ -36,7 +37,6 @@ from roughcli.runs.pipeline import (
     build_solver,
     default_workers,
     prepare,
-    run_attrs,
     section_inputs,
 )
 from roughcli.solvers import SKIPPED
@@ -79,7 +79,7 @@ def prepare_sweep(path, cfg: RunConfig, control: str, steps: np.ndarray) -> Prep
         cfg = cfg.with_values(loading__g0=float(steps[0]), loading__load=None)
     prep = prepare(path, cfg)
     build_solver(prep)  # raises ParameterError on a non-positive-definite K (SPEC Sec. 4)
-    hardness = prep.config["body1.hardness"]
+    hardness = prep.config.body1.hardness
     length = prep.heightmap.nx * prep.heightmap.dx
     if control == "load" and hardness is not None and float(steps.max()) >= hardness * length:
         raise ParameterError(
@@ -102,7 +102,7 @@ def sweep_section(prep: PreparedRun, solver, k: int, control: str, steps: np.nda
     fill = prep.missing[k]
     out = {"row": int(k), "y": float(y)}
     if fill.skip:
-        capped = prep.config["body1.hardness"] is not None
+        capped = prep.config.body1.hardness is not None
         out.update(steps=[failed_step(SKIPPED, fill.message, plastic=capped) for _ in steps],
                    fd_check=np.full(steps.size, math.nan), rms_slope=math.nan,
                    kappa=math.nan, kappa_points=0)
@@ -236,7 +236,7 @@ def sweep_workers(prep: PreparedRun, steps: np.ndarray, workers: int | None = No
     """
     rows = len(prep.rows)
     if workers is None:
-        small = (prep.config["solver.name"] == "fast"
+        small = (prep.config.solver.name == "fast"
                  and rows * prep.heightmap.nx * len(steps) < FAST_SERIAL_POINTS)
         workers = 1 if small else default_workers()
     workers = max(1, min(int(workers), rows))
@@ -264,39 +264,6 @@ def _sweep_sections(prep, control, steps, workers, on_step_done):
             if on_step_done:
                 on_step_done((i + 1) * nstep, total, res)
     return results
-
-
-def sweep_attrs(prep: PreparedRun, control: str, steps: np.ndarray,
-                command_line: str | None = None) -> dict:
-    """Global attributes of a sweep: those of ``solve`` plus how the curves were made."""
-    attrs = run_attrs(prep, command_line)
-    step_list = ", ".join(f"{v:.6g}" for v in steps)
-    attrs.update(
-        title="roughcontact: load sweep, contact curves of rough-surface sections (plane strain)",
-        sweep_steps=int(steps.size),
-        sweep_control=control,
-        section_length_mm=float(prep.heightmap.nx * prep.heightmap.dx),
-        load_N_per_mm=(f"per step: {step_list}" if control == "load"
-                       else "n/a (displacement control)"),
-        g0_mm=("solved per section and step" if control == "load" else f"per step: {step_list}"),
-        g0_rule="solved (load control)" if control == "load" else "given per step",
-        warm_start="each step starts from the frozen-set linear prediction from the "
-                   "previous step (runs.sweep.predict_start; fast solver, clarabel ignores "
-                   "it); after a failed step the next starts cold",
-        stiffness_method="h 1' K_AA^-1 1 on the step's contact set A (frozen set, exact; "
-                         "SPEC Sec. 12); depends on the reference length l like g0",
-        stiffness_fd_check_method="|(F[i+1]-F[i])/(g0[i]-g0[i+1]) - k[i]| / k[i] where steps "
-                                  "i and i+1 have the same contact set; NaN elsewhere",
-        kappa_fit="least squares through the origin of contact_fraction against "
-                  "pbar/(E* h'rms), E* = E'/2, pbar = F/L (L = n h), on the steps with "
-                  "0 < contact_fraction <= 0.1 (at least 3; else NaN)",
-        plastic_share=("plastic_length = h x count(p == H) and plastic_fraction = "
-                       "plastic_length / section length per step (SPEC Sec. 10); the "
-                       "stiffness excludes the plastic nodes (they carry the constant H)"
-                       if prep.config["body1.hardness"] is not None
-                       else "none (elastic: no --hardness)"),
-    )
-    return attrs
 
 
 def run_sweep(path, cfg: RunConfig, *, loads=None, approaches=None, on_step_done=None,
@@ -328,7 +295,7 @@ def run_sweep(path, cfg: RunConfig, *, loads=None, approaches=None, on_step_done
     control, steps = check_steps(loads, approaches)
     # The areal sweep (`sweep --areal --mean-pressures`) is roughcli.runs.areal_sweep.
     prep = prepared or prepare_sweep(path, cfg, control, steps)
-    sections = _sweep_sections(prep, control, steps, prep.config["solver.workers"],
+    sections = _sweep_sections(prep, control, steps, prep.config.solver.workers,
                                on_step_done)
     attrs = sweep_attrs(prep, control, steps, command_line)
     return sweep_dataset([s["row"] for s in sections], [s["y"] for s in sections], steps,
