@@ -27,7 +27,11 @@ __all__ = [
     "make_solver",
     "solve_contact",
     "solve_map",
+    "solve_areal",
+    "sweep_map",
     "solve_profile",
+    "RunDescription",
+    "build_from_options",
 ]
 
 _WHERE = {
@@ -45,6 +49,10 @@ _WHERE = {
     "solve_contact": ".solvers",
     "solve_map": ".api",
     "solve_profile": ".api",
+    "solve_areal": ".api",
+    "sweep_map": ".api",
+    "RunDescription": ".description",
+    "build_from_options": ".config",
 }
 
 

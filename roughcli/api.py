@@ -1,68 +1,53 @@
-"""A library API for notebooks and scripts: solve a map or a profile, get a Dataset.
+"""A library API for notebooks and scripts: solve or sweep a map or a profile, get a Dataset.
 
-:func:`solve_map` and :func:`solve_profile` run the same pipeline as ``roughcontact
-solve`` (:func:`roughcli.runs.pipeline.run`) and return the ``xarray.Dataset`` it would
-write, without touching the disk; ``ds.to_netcdf(...)`` writes it. Parameters use the
-CLI's names and units (lengths in mm, moduli in Pa, forces per unit length in N/mm); a
-value left out takes the CLI's default (or the ``config`` file's).
+:func:`solve_map` (``roughcontact solve``), :func:`solve_areal` (``solve --areal``),
+:func:`sweep_map` (``roughcontact sweep``, also ``--areal``) and :func:`solve_profile`
+run the CLI's pipelines and return the ``xarray.Dataset`` the CLI would write, without
+touching the disk; ``ds.to_netcdf(...)`` writes it.
+
+They take exactly the options of their command, named as on the CLI without the dashes
+(``--lambda-c`` -> ``lambda_c``, ``--all-sections`` -> ``all_sections``), in the CLI's units
+(lengths in mm, moduli in Pa, E' and pressures in MPa, forces per unit length in N/mm); a
+value left out takes the CLI's default (or the ``config`` file's). The options come from
+the run description (:mod:`roughcli.description`), so an option added there is an option
+of the CLI and of these functions alike; :func:`options_of` lists them.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from roughcli.config import build_config
+from roughcli.config import build_from_options
+from roughcli.description import cli_params
 from roughcli.errors import ParameterError
 from roughcli.surface.heightmap import HeightMap
 
-__all__ = ["solve_map", "solve_profile", "OPTIONS"]
+__all__ = ["solve_map", "solve_areal", "sweep_map", "solve_profile", "options_of", "OPTIONS"]
 
-#: keyword -> config key (``section.key``) for every option of :func:`solve_map`.
-OPTIONS = {
-    "modulus1": "body1.modulus", "poisson1": "body1.poisson", "radius1": "body1.radius",
-    "modulus2": "body2.modulus", "poisson2": "body2.poisson", "radius2": "body2.radius",
-    "reference_length": "loading.reference_length", "boundary": "loading.boundary",
-    "solver": "solver.name", "tol": "solver.tol", "max_iter": "solver.max_iter",
-    "workers": "solver.workers",
-    "pixel_size": "input.pixel_size", "height_unit": "input.height_unit",
-    "level": "input.level", "dataset": "input.dataset", "length_unit": "input.length_unit",
-    "resample": "input.resample", "missing": "input.missing", "max_gap": "input.max_gap",
-    "fields": "output.fields", "compress": "output.compress",
-}
+#: The options of ``solve`` and ``sweep`` that only the command line has: where the file
+#: goes and what is printed (the API returns the Dataset instead).
+CLI_ONLY = frozenset({"output", "overwrite", "fmt", "summary", "json_output", "strict",
+                      "quiet", "debug", "help"})
 
 
-def _config(config, *, sections, load, g0, options):
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        raise ParameterError(f"unknown option(s) {', '.join(map(repr, unknown))}: use one of "
-                             f"{', '.join(sorted(OPTIONS))}")
-    if load is not None and g0 is not None:
-        raise ParameterError("give only one of `g0` (mm) and `load` (N/mm)")
-    flags = {OPTIONS[k].replace(".", "__"): v for k, v in options.items()}
-    flags["loading__load"] = load
-    flags["loading__g0"] = g0
-    if isinstance(sections, str):
-        if sections != "all":
-            raise ParameterError(f"`sections` must be 'all', None or y positions in mm, got "
-                                 f"{sections!r}")
-        flags["sections__all"] = True
-    elif sections is not None:
-        positions = [float(v) for v in np.atleast_1d(np.asarray(sections, dtype=float))]
-        flags["sections__positions"] = positions
-    cfg = build_config(config, **flags)
-    if sections is not None:  # the choice replaces the config's entirely, as on the CLI
-        cfg = cfg.with_values(sections__positions=flags.get("sections__positions"),
-                              sections__every=None, sections__all=sections == "all")
-    return cfg
+def options_of(command: str) -> tuple[str, ...]:
+    """The keyword options of the API entry for ``command`` ("solve" or "sweep")."""
+    own = {"solve": ("config", "areal"),
+           "sweep": ("config", "areal", "loads", "approaches", "mean_pressures")}[command]
+    return own + tuple(p.name for p in cli_params(command))
 
 
-def solve_map(source: str | Path | HeightMap, *, sections: Sequence[float] | str | None = None,
-              load: float | None = None, g0: float | str | None = None,
-              config: str | Path | None = None, **options):
+#: keyword -> config key (``section.key``) of every run option of :func:`solve_map`.
+OPTIONS = {p.name: p.dotted for p in cli_params("solve")}
+
+_COMMAND_LINE = "roughcli.{}(...)"
+
+
+def solve_map(source: str | Path | HeightMap, *, config: str | Path | None = None,
+              areal: bool = False, **options):
     """Solve chosen y-sections of a height map, like ``roughcontact solve``.
 
     Parameters
@@ -70,19 +55,16 @@ def solve_map(source: str | Path | HeightMap, *, sections: Sequence[float] | str
     source : path or HeightMap
         A height-map file in any format ``roughcontact`` reads, or a
         :class:`~roughcli.surface.heightmap.HeightMap` in memory (heights in mm).
-    sections : sequence of float [mm], "all" or None
-        y positions (the nearest row of each), every row (``"all"``), or None: the
-        config's choice, else every row.
-    load : float [N/mm], optional
-        Normal force per unit length (load control).
-    g0 : float [mm] or "auto", optional
-        Rigid approach (displacement control); the default is ``"auto"`` (0.2 Sq).
-        Give at most one of ``load`` and ``g0``.
     config : path, optional
-        A TOML config, as ``--config``; the keyword arguments override it.
+        A TOML config, as ``--config``; the keyword options override it.
+    areal : bool
+        Solve the whole map as one areal contact (:func:`solve_areal`).
     **options
-        Any of :data:`OPTIONS`, named like the CLI flags: ``modulus1`` [Pa],
-        ``radius1`` [mm], ``solver`` ("fast" or "clarabel"), ``fields`` (bool), ...
+        Every option of ``roughcontact solve`` (:func:`options_of`): ``sections``
+        (y positions in mm, a sequence or ``"0,0.2"``, or ``"all"``), ``load`` [N/mm],
+        ``g0`` [mm] or ``"auto"``, ``mean_pressure`` [MPa], ``modulus1`` [Pa] (``inf``:
+        rigid), ``contact_modulus`` [MPa], ``hardness`` [MPa], ``form``, ``lambda_c``
+        [mm], ``channel``, ``stress`` (bool), ``fields`` (bool), ...
 
     Returns
     -------
@@ -90,10 +72,79 @@ def solve_map(source: str | Path | HeightMap, *, sections: Sequence[float] | str
         The Dataset ``roughcontact solve`` writes (dimension ``section``; with
         ``fields=True`` also the arrays along ``x``).
     """
+    if areal:
+        return solve_areal(source, config=config, **options)
     from roughcli.runs.pipeline import run
 
-    cfg = _config(config, sections=sections, load=load, g0=g0, options=options)
-    return run(source, cfg, command_line="roughcli.solve_map(...)").dataset
+    cfg = build_from_options(config, command="solve", **options)
+    return run(source, cfg, command_line=_COMMAND_LINE.format("solve_map")).dataset
+
+
+def solve_areal(source: str | Path | HeightMap, *, config: str | Path | None = None,
+                **options):
+    """Solve the whole map as one areal (3D) contact, like ``roughcontact solve --areal``.
+
+    Takes the options of :func:`solve_map` (``mean_pressure`` [MPa] or ``g0`` [mm];
+    ``radius_y1``/``radius_y2`` [mm]; ``sections`` also solves those rows as sections,
+    compared) and returns the Dataset ``solve --areal`` writes.
+    """
+    from roughcli.runs.areal import prepare_areal, run_areal
+
+    cfg = build_from_options(config, command="solve", areal=True, **options)
+    prep = prepare_areal(source, cfg)
+    return run_areal(prep, command_line=_COMMAND_LINE.format("solve_areal")).to_dataset()
+
+
+def sweep_map(source: str | Path | HeightMap, *, loads=None, approaches=None,
+              mean_pressures=None, areal: bool = False, config: str | Path | None = None,
+              **options):
+    """Sweep chosen sections (or, with ``areal``, the whole map) over loads or approaches,
+    like ``roughcontact sweep``; returns the Dataset of contact curves it writes.
+
+    Parameters
+    ----------
+    loads : sequence of float [N/mm] or text ("1:100:log12"), optional
+        Section loads (load control).
+    approaches : sequence of float [mm] or text, optional
+        Rigid approaches g0 (displacement control).
+    mean_pressures : sequence of float [MPa] or text, optional
+        ``areal`` only: mean pressures over the map (load control).
+    areal : bool
+        Sweep the whole map as one areal contact.
+    config : path, optional
+        A TOML config, as ``--config``.
+    **options
+        Every run option of ``roughcontact sweep`` (:func:`options_of`).
+    """
+    from roughcli.runs.sweep import parse_steps
+
+    given = {k: v for k, v in (("loads", loads), ("approaches", approaches),
+                               ("mean_pressures", mean_pressures)) if v is not None}
+    if areal and "loads" in given:
+        raise ParameterError("`loads` are section loads in N/mm: with areal=True give "
+                             "`mean_pressures` (MPa) or `approaches` (mm)")
+    if not areal and "mean_pressures" in given:
+        raise ParameterError("`mean_pressures` is the areal sweep's loading: add areal=True, "
+                             "or give `loads` (N/mm) for sections")
+    if len(given) != 1:
+        raise ParameterError("give exactly one of `loads`, `approaches` and `mean_pressures`")
+    (name, values), = given.items()
+    steps = (parse_steps(values, f"--{name.replace('_', '-')}") if isinstance(values, str)
+             else [float(v) for v in np.atleast_1d(np.asarray(values, dtype=float))])
+    loaded = name != "approaches"
+    cfg = build_from_options(config, command="sweep", areal=areal, **options)
+    line = _COMMAND_LINE.format("sweep_map")
+    if areal:
+        from roughcli.runs.areal_sweep import check_areal_steps, run_areal_sweep
+
+        control, steps = check_areal_steps(steps if loaded else None, None if loaded else steps)
+        kwargs = {"mean_pressures": steps} if control == "load" else {"approaches": steps}
+        return run_areal_sweep(source, cfg, command_line=line, **kwargs)
+    from roughcli.runs.sweep import check_steps, run_sweep
+
+    control, steps = check_steps(steps if loaded else None, None if loaded else steps)
+    kwargs = {"loads": steps} if control == "load" else {"approaches": steps}
+    return run_sweep(source, cfg, command_line=line, **kwargs)
 
 
 def solve_profile(x, z, *, load: float | None = None, g0: float | None = None,
@@ -120,13 +171,13 @@ def solve_profile(x, z, *, load: float | None = None, g0: float | None = None,
     counter_radius : float [mm]
         Radius of the counter-body (inf: flat).
     counter_modulus : float [Pa], counter_poisson : float [1], optional
-        Elastic constants of the counter-body (default: the rough body's).
+        Elastic constants of the counter-body (default: the rough body's; ``inf``: rigid).
     solver : {"fast", "clarabel"}
     level : {"plane", "mean", "none"}
         Reference removed from z first, as ``--level`` (default: plane, the CLI's).
     **options
-        Further :data:`OPTIONS` (``tol``, ``max_iter``, ``reference_length``,
-        ``boundary``, ``fields``, ...).
+        Further options of :func:`solve_map` (``tol``, ``max_iter``,
+        ``reference_length``, ``boundary``, ``hardness``, ``stress``, ``fields``, ...).
 
     Returns
     -------
@@ -148,8 +199,10 @@ def solve_profile(x, z, *, load: float | None = None, g0: float | None = None,
     hm = HeightMap(z[np.newaxis, :], dx=dx, dy=math.nan,
                    metadata={"format": "array", "height_unit": "mm"})
     options.setdefault("fields", True)
-    return solve_map(hm, load=load, g0=g0, radius1=radius, modulus1=modulus,
-                     poisson1=poisson, radius2=counter_radius,
-                     modulus2=modulus if counter_modulus is None else counter_modulus,
+    if options.get("contact_modulus") is None:
+        options.update(modulus1=modulus,
+                       modulus2=modulus if counter_modulus is None else counter_modulus)
+    return solve_map(hm, load=load, g0=g0, radius1=radius, poisson1=poisson,
+                     radius2=counter_radius,
                      poisson2=poisson if counter_poisson is None else counter_poisson,
                      solver=solver, level=level, **options)

@@ -14,11 +14,19 @@ import math
 import tomllib
 from pathlib import Path
 
-from roughcli.description import LOADING_KEYS, SCHEMA, RunDescription, from_values
-from roughcli.errors import ConfigError
+from roughcli.description import (
+    LOADING_FLAGS,
+    LOADING_KEYS,
+    PARAMS,
+    SCHEMA,
+    RunDescription,
+    cli_params,
+    from_values,
+)
+from roughcli.errors import ConfigError, ParameterError
 
 __all__ = ["SCHEMA", "LOADING_KEYS", "RunConfig", "RunDescription", "load_config_file",
-           "build_config", "plausibility_warnings"]
+           "build_config", "plausibility_warnings", "build_from_options", "OPTION_PARAMS"]
 
 #: The former name of the run description (dotted reads ``cfg["body1.modulus"]`` still work).
 RunConfig = RunDescription
@@ -119,9 +127,21 @@ def build_config(config_file=None, **flags) -> RunConfig:
             section, key = dotted.split(".")
             values[dotted] = _coerce(section, key, v, "command line")
             sources[dotted] = "flag"
+    # --contact-modulus on the command line replaces the file's moduli, and a modulus flag
+    # the file's contact_modulus (as a loading flag replaces the file's loading).
+    moduli, cm = ("body1.modulus", "body2.modulus"), "bodies.contact_modulus"
+    if sources[cm] == "flag" and values[cm] is not None:
+        for k in moduli:
+            if sources[k] == "config":
+                values[k], sources[k] = SCHEMA[k.split(".")[0]]["modulus"][2], "default"
+    elif sources[cm] == "config" and any(sources[k] == "flag" for k in moduli):
+        values[cm], sources[cm] = None, "default"
     # One loading key given on the command line replaces the others from the file.
     loading = [f"loading.{k}" for k in LOADING_KEYS]
     flagged = [k for k in loading if sources[k] == "flag"]
+    if len(flagged) > 1:
+        raise ParameterError(f"give only one of "
+                             f"{' and '.join(LOADING_FLAGS[k.split('.')[1]] for k in flagged)}")
     if flagged:
         for k in loading:
             if k not in flagged:
@@ -143,3 +163,67 @@ def plausibility_warnings(cfg: RunDescription) -> list[str]:
             out.append(f"{body}.modulus = {e:g} Pa is implausibly small for a solid: moduli are "
                        f"in Pa (210e9 for steel), not GPa or MPa")
     return out
+
+
+#: option name (the CLI's, without dashes) -> its parameter of the description
+OPTION_PARAMS = {p.name: p for p in PARAMS}
+#: messages of the rules on the options of a command (the CLI and the API say the same)
+ONE_SECTION_CHOICE = "give only one of --sections, --every and --all-sections"
+RADIUS_Y_WITHOUT_AREAL = ("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add "
+                          "--areal, or drop them")
+LOAD_WITH_AREAL = ("--load is a section load in N/mm: with --areal give --mean-pressure MPA "
+                   "(the mean pressure over the map) or --g0 MM")
+
+
+def build_from_options(config_file=None, *, command: str = "solve", areal: bool = False,
+                       **options) -> RunDescription:
+    """The run description from options named as on the CLI (``modulus1=``, ``lambda_c=``).
+
+    What ``roughcontact <command>`` does with its flags, for the library API
+    (:mod:`roughcli.api`) and the CLI alike: defaults < ``config_file`` < options (None:
+    not given). ``sections`` may be text (``"0,0.2"``), a sequence of positions in mm, or
+    ``"all"``; a section choice replaces the config's entirely. ``g0`` is a length in mm
+    or ``"auto"``. Raises :class:`~roughcli.errors.ParameterError` naming an unknown
+    option, or one that ``command`` does not take.
+    """
+    from roughcli.surface.sections import parse_positions
+
+    allowed = {p.name for p in cli_params(command)}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ParameterError(f"unknown option(s) {', '.join(map(repr, unknown))} of {command}: "
+                             f"use one of {', '.join(sorted(allowed))}")
+    options = {k: (v.value if hasattr(v, "value") and not isinstance(v, (int, float)) else v)
+               for k, v in options.items()}
+    sections = options.pop("sections", None)
+    every = options.pop("every", None)
+    all_sections = bool(options.pop("all_sections", None))
+    if isinstance(sections, str) and sections.strip() == "all":
+        sections, all_sections = None, True
+    if sum([sections is not None, every is not None, all_sections]) > 1:
+        raise ParameterError(ONE_SECTION_CHOICE)
+    if not areal and (options.get("radius_y1") is not None or options.get("radius_y2") is not None):
+        raise ParameterError(RADIUS_Y_WITHOUT_AREAL)
+    if areal and options.get("load") is not None:
+        raise ParameterError(LOAD_WITH_AREAL)
+    g0 = options.get("g0")
+    if isinstance(g0, str) and g0 != "auto":
+        try:
+            options["g0"] = float(g0)
+        except ValueError:
+            raise ParameterError(f"--g0 {g0!r} is not a length in mm (or 'auto')") from None
+    flags = {OPTION_PARAMS[k].dotted.replace(".", "__"): v for k, v in options.items()}
+    positions = None
+    if sections is not None:
+        positions = (parse_positions(sections) if isinstance(sections, str)
+                     else tuple(float(v) for v in sections))
+    chosen = sections is not None or every is not None or all_sections
+    extra = {}
+    if chosen:
+        extra = dict(sections__positions=list(positions) if positions else None,
+                     sections__every=every, sections__all=all_sections or None)
+    cfg = build_config(config_file, **flags, **extra)
+    if chosen:
+        cfg = cfg.with_values(sections__positions=positions, sections__every=every,
+                              sections__all=all_sections)
+    return cfg

@@ -47,7 +47,7 @@ def solve_pair(op, gap, hardness, **kw):
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf, "3 GPa", True])
 def test_hardness_must_be_a_positive_pressure(bad):
     op, _, _ = rough_section(n=64)
-    with pytest.raises(ParameterError, match=r"`hardness` must be .* in MPa"):
+    with pytest.raises(ParameterError, match=r"`hardness` = .* MPa must be a positive pressure"):
         make_solver(op, "fast", hardness=bad)
 
 

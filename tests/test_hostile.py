@@ -580,7 +580,7 @@ def test_tiles_cover_the_map_once_and_fit_the_same_form(tmp_path, fmt):
     import xarray as xr
 
     from roughcli.io import iter_blocks
-    from roughcli.runs.conditioning import fit_map_form
+    from roughcli.surface.conditioning import fit_map_form
 
     ny, nx, d = 40, 300, 0.01
     rng = np.random.default_rng(1)

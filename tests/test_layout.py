@@ -130,3 +130,54 @@ def test_help_imports_no_numerics():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=PACKAGE.parent).stdout.strip()
     assert out == "[]", out
+
+
+#: The layout's "never": (importing package, imported package) pairs that must not occur
+#: (plots read results only; the readers and the surface know no physics; the solvers
+#: know neither files nor runs nor the CLI; the contact mechanics is no solver).
+NEVER = (
+    ("roughcli.plots", "roughcli.runs"),
+    ("roughcli.io", "roughcli.contact"), ("roughcli.io", "roughcli.solvers"),
+    ("roughcli.surface", "roughcli.contact"), ("roughcli.surface", "roughcli.solvers"),
+    ("roughcli.solvers", "roughcli.io"), ("roughcli.solvers", "roughcli.runs"),
+    ("roughcli.solvers", "roughcli.cli"),
+    ("roughcli.contact", "roughcli.solvers"),
+)
+
+
+def _inside(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def layer_violations(path: Path, source: str | None = None) -> list[str]:
+    """Imports of ``path`` (top level or inside functions) that break :data:`NEVER`."""
+    if source is None:
+        source = path.read_text(encoding="utf-8")
+    here = _dotted(path)
+    out = []
+    for node in ast.walk(ast.parse(source, str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            module = _absolute(path, node)
+            targets = [module] + [f"{module}.{a.name}" for a in node.names]
+        else:
+            continue
+        for low, high in NEVER:
+            if _inside(here, low) and any(_inside(t, high) for t in targets):
+                out.append(f"{path.name}:{node.lineno}: {low} imports {high}")
+                break
+    return out
+
+
+@pytest.mark.parametrize("path", MODULES, ids=[_dotted(p) or "roughcli" for p in MODULES])
+def test_no_layer_imports_what_it_must_never(path):
+    assert layer_violations(path) == []
+
+
+@pytest.mark.parametrize("low, high", NEVER)
+def test_the_layer_checker_catches_each_never(low, high):
+    where = PACKAGE / Path(*low.split(".")[1:]) / "probe.py"
+    for source in (f"import {high}.x\n", f"from {high} import y\n",
+                   f"def f():\n    from {high}.z import w\n"):
+        assert layer_violations(where, source), (low, high, source)

@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
+import typer
 
 from roughcli.errors import InputFormatError
 from roughcli.io import ImplausibleMetadataWarning, ReadOptions, read_heightmap
@@ -138,8 +139,10 @@ def test_cli_warning_is_one_line(tmp_path, runner):
 
 
 def test_cli_channel_flag_is_wired():
-    from roughcli.cli._options import problem_flags
-    from roughcli.config import build_config  # noqa: F401 -- the key exists
+    from roughcli.cli import app
+    from roughcli.config import build_from_options
 
-    flags = problem_flags(g0=None, channel="Height")
-    assert flags["input__channel"] == "Height"
+    solve = next(p for p in typer.main.get_command(app).commands["solve"].params
+                 if "--channel" in p.opts)
+    assert solve.name == "channel"
+    assert build_from_options(channel="Height").input.channel == "Height"

@@ -22,8 +22,8 @@ import typer
 
 from roughcli.description import PARAMS, cli_params
 
-__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags",
-           "build_run_config", "progress_callback", "parse_g0", "run_options", "RunValues",
+__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format",
+           "progress_callback", "parse_g0", "run_options", "RunValues",
            "option_annotation", "CHOICES", "ConfigOpt", "OverwriteOpt", "QuietOpt", "DebugOpt",
            "ArealOpt", "SolverChoice", "DecimalChoice", "LevelChoice", "FilterEndsChoice",
            "BoundaryChoice", "MissingChoice", "ChannelOpt", "DecimalOpt", "HeightUnitOpt",
@@ -162,42 +162,6 @@ def run_options(command: str):
         return wrapper
 
     return decorate
-
-
-_SECTION_KEYS = {"sections", "every", "all_sections"}
-
-
-def problem_flags(*, g0=None, **values) -> dict:
-    """The ``section__key`` flags of the run options given by parameter name.
-
-    ``values`` are the CLI parameters by name (Enums or None); ``g0`` is already parsed.
-    The section choice (``sections``, ``every``, ``all_sections``) is left to
-    :func:`build_run_config`.
-    """
-    out = {"loading__g0": g0}
-    for name, v in values.items():
-        if name in _SECTION_KEYS:
-            continue
-        out[_BY_NAME[name].dotted.replace(".", "__")] = _plain(v)
-    return out
-
-
-def build_run_config(config, flags, sections, every, all_sections):
-    """Defaults < config file < flags; section flags replace the config's choice entirely."""
-    from roughcli.config import build_config
-    from roughcli.surface.sections import parse_positions
-
-    section_flags = sum([sections is not None, every is not None, bool(all_sections)])
-    extra = {}
-    if section_flags:
-        extra = dict(sections__positions=list(parse_positions(sections)) if sections else None,
-                     sections__every=every, sections__all=all_sections or None)
-    cfg = build_config(config, **flags, **extra)
-    if section_flags:
-        cfg = cfg.with_values(
-            sections__positions=parse_positions(sections) if sections is not None else None,
-            sections__every=every, sections__all=bool(all_sections))
-    return cfg
 
 
 @contextmanager

@@ -28,8 +28,7 @@ from roughcli.cli._app import (
 __all__ = ["LOAD_WITH_AREAL", "solve_areal_command", "areal_batch_report", "print_areal_summary", "areal_tables",
            "areal_csv", "areal_json"]
 
-LOAD_WITH_AREAL = ("--load is a section load in N/mm: with --areal give --mean-pressure MPA "
-                   "(the mean pressure over the map) or --g0 MM")
+from roughcli.config import LOAD_WITH_AREAL  # noqa: E402  (one message: config.py)
 
 
 def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: bool,

@@ -31,13 +31,12 @@ from roughcli.cli._options import (
     OverwriteOpt,
     QuietOpt,
     RunValues,
-    build_run_config,
     parse_g0,
-    problem_flags,
     progress_callback,
     resolve_format,
     run_options,
 )
+from roughcli.config import build_from_options
 
 __all__ = ["batch", "batch_table"]
 
@@ -88,12 +87,6 @@ def batch(
         if sections is not None or every is not None or all_sections:
             fail("batch --areal does not compare sections: drop --sections/--every/--all-sections "
                  "(solve --areal --sections does, one file at a time)")
-    elif run.radius_y1 is not None or run.radius_y2 is not None:
-        fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
-    given = [f for f, v in (("--g0 (mm)", g0), ("--load (N/mm)", load),
-                            ("--mean-pressure (MPa)", mean_pressure)) if v is not None]
-    if len(given) > 1:
-        fail(f"give only one of {' and '.join(given)}")
     sweep_steps = {}
     if loads is not None or approaches is not None:
         from roughcli.cli.sweep import parse_steps
@@ -109,17 +102,15 @@ def batch(
             sweep_steps = {option[2:]: parse_steps(text, option)}
         except typer.BadParameter as exc:
             fail(str(exc))
-    if sum([sections is not None, every is not None, all_sections]) > 1:
-        fail("give only one of --sections, --every and --all-sections")
     if resume and overwrite:
         fail("give only one of --resume (add to the output) and --overwrite (start it anew)")
     if workers is not None and workers < 1:
         fail(f"--workers = {workers} must be at least 1")
-    flags = problem_flags(**run | {"g0": parse_g0(g0)})
+    parse_g0(g0)  # a bad --g0 is a usage error, before anything is read
     from roughcli.io.output import check_output_path, target_state, write_netcdf
     from roughcli.runs.batch import expand_inputs, require_dask, run_batch
 
-    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
+    cfg = guarded(debug, build_from_options, config, command="batch", areal=areal, **run)
     paths = guarded(debug, expand_inputs, inputs)
     guarded(debug, check_output_path, output, overwrite or resume, inputs=paths)
     out_state = guarded(debug, target_state, output)  # never replace what another run wrote

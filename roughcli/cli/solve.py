@@ -34,13 +34,12 @@ from roughcli.cli._options import (
     OverwriteOpt,
     QuietOpt,
     RunValues,
-    build_run_config,
     parse_g0,
-    problem_flags,
     progress_callback,
     resolve_format,
     run_options,
 )
+from roughcli.config import build_from_options
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
 
@@ -85,24 +84,8 @@ def solve(
         summary = SummaryFormat(summary)
     else:
         summary = SummaryFormat(resolve_format(fmt, json_output).value)
-    flags = problem_flags(**run | {"g0": parse_g0(run.g0)})
-    load, g0, mean_pressure = run.load, run.g0, run.mean_pressure
-    sections, every, all_sections = run.sections, run.every, run.all_sections
-    if not areal and (run.radius_y1 is not None or run.radius_y2 is not None):
-        fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
-    if areal and load is not None:
-        from roughcli.cli.areal import LOAD_WITH_AREAL
-
-        fail(LOAD_WITH_AREAL)
-    given = [f for f, v in (("--g0 (mm)", g0), ("--load (N/mm)", load),
-                            ("--mean-pressure (MPa)", mean_pressure)) if v is not None]
-    if len(given) > 1:
-        fail(f"give only one of {' and '.join(given)}")
-    section_flags = sum([sections is not None, every is not None, all_sections])
-    if section_flags > 1:
-        fail("give only one of --sections, --every and --all-sections")
-
-    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
+    parse_g0(run.g0)  # a bad --g0 is a usage error, before anything is read
+    cfg = guarded(debug, build_from_options, config, command="solve", areal=areal, **run)
     from roughcli.config import plausibility_warnings
 
     for message in plausibility_warnings(cfg):

@@ -32,11 +32,10 @@ from roughcli.cli._options import (
     OverwriteOpt,
     QuietOpt,
     RunValues,
-    build_run_config,
-    problem_flags,
     progress_callback,
     run_options,
 )
+from roughcli.config import build_from_options
 
 __all__ = ["sweep", "parse_steps", "CurveFormat", "curves_table", "print_curves",
            "LOADS_WITH_AREAL"]
@@ -56,44 +55,15 @@ def _on_sigterm(signum, frame):
 
 
 def parse_steps(text: str, option: str) -> list[float]:
-    """``--loads`` / ``--approaches``: ``A,B,C`` or a range ``START:STOP:logN`` / ``linN``.
+    """``--loads`` / ``--approaches`` (:func:`roughcli.runs.sweep.parse_steps`); raises
+    :class:`typer.BadParameter` naming the problem."""
+    from roughcli.errors import ParameterError
+    from roughcli.runs.sweep import parse_steps as parse
 
-    ``1:100:log12`` is 12 values log-spaced from 1 to 100, both included; ``lin`` is
-    evenly spaced. Raises :class:`typer.BadParameter` naming the problem.
-    """
-    text = text.strip()
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise typer.BadParameter(f"{option} {text!r}: a range is START:STOP:logN or linN")
-        start, stop, spec = parts
-        kind, count = spec[:3].lower(), spec[3:]
-        if kind not in ("log", "lin") or not count.isdigit() or int(count) < 2:
-            raise typer.BadParameter(f"{option} {text!r}: the third part is logN or linN, "
-                                     f"N >= 2 steps (e.g. 1:100:log12)")
-        a, b = _number(start, option), _number(stop, option)
-        n = int(count)
-        import numpy as np  # not at import time: `roughcontact --help` stays light
-
-        if kind == "log":
-            if not (a > 0 and b > 0):
-                raise typer.BadParameter(f"{option} {text!r}: a log range needs positive ends")
-            return [float(v) for v in np.geomspace(a, b, n)]
-        return [float(v) for v in np.linspace(a, b, n)]
-    values = [_number(v, option) for v in text.split(",") if v.strip()]
-    if not values:
-        raise typer.BadParameter(f"{option} {text!r}: give comma-separated numbers")
-    return values
-
-
-def _number(text: str, option: str) -> float:
     try:
-        v = float(text)
-    except ValueError:
-        raise typer.BadParameter(f"{option}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(v):
-        raise typer.BadParameter(f"{option}: {text.strip()!r} is not finite")
-    return v
+        return parse(text, option)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from None
 
 
 @app.command()
@@ -121,9 +91,6 @@ def sweep(
     if not areal and mean_pressures is not None:
         fail("--mean-pressures is the areal sweep's loading: add --areal, or give --loads "
              "(N/mm) for sections")
-    if not areal and (run.radius_y1 is not None or run.radius_y2 is not None):
-        fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or "
-             "drop them")
     if areal:
         if (mean_pressures is None) == (approaches is None):
             fail("give exactly one of --mean-pressures (MPa) and --approaches (mm) with --areal")
@@ -132,9 +99,6 @@ def sweep(
                  "(or sweep the sections without --areal)")
     elif (loads is None) == (approaches is None):
         fail("give exactly one of --loads (N/mm) and --approaches (mm)")
-    section_flags = sum([sections is not None, every is not None, all_sections])
-    if section_flags > 1:
-        fail("give only one of --sections, --every and --all-sections")
     given, option = ((mean_pressures, "--mean-pressures") if mean_pressures is not None
                      else (loads, "--loads") if loads is not None
                      else (approaches, "--approaches"))
@@ -142,8 +106,7 @@ def sweep(
         steps = parse_steps(given, option)
     except typer.BadParameter as exc:
         fail(str(exc))
-    flags = problem_flags(**run)
-    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
+    cfg = guarded(debug, build_from_options, config, command="sweep", areal=areal, **run)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,
            quiet=quiet, debug=debug)

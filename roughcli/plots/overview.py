@@ -14,19 +14,21 @@ from pathlib import Path
 import numpy as np
 
 from roughcli.plots.common import FIELD_VARIABLES, LABELS, new_figure
-from roughcli.runs.conditioning import fit_map_form, remove_form
+from roughcli.surface.conditioning import remove_form
+from roughcli.surface.form import stored_form
 
 __all__ = ["overview_figure", "MAP_DISPLAY_PIXELS"]
 
 
 def _levelled(ds, hm) -> np.ndarray:
-    """The form-removed map [mm] (NaN where invalid): the run's levelling and form, refitted
-    to the same map by the pipeline's own functions (roughcli.runs.conditioning)."""
+    """The form-removed map [mm] (NaN where invalid): the run's levelling, and the form the
+    run removed as the result stores it (``form``, ``form_coefficients_mm``; not refitted)."""
     level = str(ds.attrs.get("levelling", "plane"))
-    kind = str(ds.attrs.get("form", "plane"))
+    stored = str(ds.attrs.get("form_coefficients_mm", "none"))
+    coefficients = () if stored == "none" else [float(c) for c in stored.split(",")]
+    form = stored_form(str(ds.attrs.get("form", "plane")), coefficients, hm.full_shape,
+                       hm.dx, hm.dy)
     valid = hm.valid_mask
-    form = fit_map_form([(hm.row_index, hm.heights, valid)], hm.full_shape, hm.dx, hm.dy,
-                        "plane" if level in ("mean", "none") else level, kind)
     z = remove_form(form, hm.row_index, hm.heights, valid, level)
     return np.where(valid, z, np.nan)
 

@@ -43,8 +43,9 @@ from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import ReadOptions, read_heightmap, reader_for
 from roughcli.results.areal import ArealResult, SectionComparison, areal_result
 from roughcli.results.attrs import areal_attrs as results_areal_attrs
-from roughcli.runs.conditioning import filter_map
 from roughcli.runs.pipeline import PreparedRun, prepare, solve_sections
+from roughcli.surface.conditioning import filter_map
+from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
 
 __all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "PreparedAreal", "memory_estimate",
@@ -177,11 +178,14 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     InputFormatError
         A single profile, or a row that the missing-data policy would skip.
     """
-    path = Path(path)
+    source = path  # a file, or a HeightMap in memory (the library API)
+    in_memory = isinstance(path, HeightMap)
+    path = (Path(path) if not in_memory else
+            Path(path.source) if path.source is not None else Path("<in-memory height map>"))
     _check_loading(cfg)
     boundary = cfg["loading.boundary"]
     budget = float(cfg["solver.memory_budget"])
-    shape = _shape_up_front(path, cfg)
+    shape = None if in_memory else _shape_up_front(path, cfg)
     if shape is not None and len(shape) == 2:
         check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget)
     lambda_c, lambda_s = cfg["input.lambda_c"], cfg["input.lambda_s"]
@@ -193,7 +197,7 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     # sections' profile filter, so prepare() runs without a filter.
     every_row = cfg.with_values(sections__positions=None, sections__every=None, sections__all=True,
                                 input__lambda_c=None, input__lambda_s=None)
-    base = prepare(path, every_row, sections_memory_check=False)  # checked above
+    base = prepare(source, every_row, sections_memory_check=False)  # checked above
     hm = base.heightmap
     if hm.ny < 2:
         raise InputFormatError(f"{path.name!r} is a single profile: the areal mode needs a map "

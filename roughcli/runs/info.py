@@ -2,7 +2,7 @@
 
 :func:`describe` reads the file through the reader registry (by row blocks where the
 format streams, so a map larger than memory is described in a few passes), removes the
-levelling and form exactly as ``solve`` does (:mod:`roughcli.runs.conditioning`) and
+levelling and form exactly as ``solve`` does (:mod:`roughcli.surface.conditioning`) and
 returns plain data: shape, physical size, spacing, units, invalid points, the areal height
 parameters of ISO 25178-2 and the y range of the sections that can be solved.
 
@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from roughcli.io import ReadOptions, check_path, iter_row_blocks, read_heightmap, reader_for
-from roughcli.runs.conditioning import fit_map_form, remove_form
 from roughcli.runs.pipeline import check_pass
+from roughcli.surface.conditioning import fit_map_form, remove_form
 from roughcli.surface.filters import separate_profile
 from roughcli.surface.form import fit_form_blocks
 
@@ -87,7 +87,7 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
     options : ReadOptions, optional
         Pixel size, units, dataset where the file is silent.
     level : {"plane", "rows", "mean", "none"}
-        ``--level`` (SPEC Sec. 5; :func:`roughcli.runs.conditioning.reference_kind`).
+        ``--level`` (SPEC Sec. 5; :func:`roughcli.surface.conditioning.reference_kind`).
     max_invalid_fraction : float [1]
         A row with more invalid points than this counts as mostly invalid (it would be
         skipped as a section).

@@ -38,9 +38,9 @@ from roughcli.results.sections import (
     section_result,
     to_dataset,
 )
-from roughcli.runs.conditioning import condition_sections, fit_map_form
 from roughcli.runs.executors import held_signals, worker_signals
 from roughcli.solvers import SKIPPED, make_solver
+from roughcli.surface.conditioning import condition_sections, fit_map_form
 from roughcli.surface.form import Form
 from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
@@ -118,7 +118,7 @@ class PreparedRun:
     path: Path
     heightmap: HeightMap  # holds at least the chosen rows
     rows: np.ndarray
-    form: Form  # the reference surface removed (roughcli.runs.conditioning)
+    form: Form  # the reference surface removed (roughcli.surface.conditioning)
     contact_modulus: float  # MPa
     radius: float  # mm
     reference_length: float  # mm
@@ -159,7 +159,7 @@ def _section_choice(cfg: RunConfig) -> SectionChoice:
 def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> PreparedRun:
     """Read, level, remove the form, filter and check everything; raises before any solve.
 
-    The surface stages are :func:`roughcli.runs.conditioning.condition_sections`; the form
+    The surface stages are :func:`roughcli.surface.conditioning.condition_sections`; the form
     is fitted over the whole map block by block, the rest touches the chosen rows only.
 
     ``path`` is a height-map file, or a :class:`HeightMap` already in memory (then the

@@ -41,11 +41,50 @@ from roughcli.runs.pipeline import (
 )
 from roughcli.solvers import SKIPPED
 
-__all__ = ["run_sweep", "prepare_sweep", "sweep_section", "check_steps", "predict_start",
+__all__ = ["parse_steps", "run_sweep", "prepare_sweep", "sweep_section", "check_steps", "predict_start",
            "sweep_attrs", "sweep_rows", "with_sweep", "sweep_of", "SWEEP_KEYS",
            "sweep_workers"]
 
 _WORKER: dict = {}
+
+
+def parse_steps(text: str, option: str) -> list[float]:
+    """``--loads`` / ``--approaches``: ``A,B,C`` or a range ``START:STOP:logN`` / ``linN``.
+
+    ``1:100:log12`` is 12 values log-spaced from 1 to 100, both included; ``lin`` is
+    evenly spaced. Raises :class:`~roughcli.errors.ParameterError` naming the problem.
+    """
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ParameterError(f"{option} {text!r}: a range is START:STOP:logN or linN")
+        start, stop, spec = parts
+        kind, count = spec[:3].lower(), spec[3:]
+        if kind not in ("log", "lin") or not count.isdigit() or int(count) < 2:
+            raise ParameterError(f"{option} {text!r}: the third part is logN or linN, "
+                                     f"N >= 2 steps (e.g. 1:100:log12)")
+        a, b = _number(start, option), _number(stop, option)
+        n = int(count)
+        if kind == "log":
+            if not (a > 0 and b > 0):
+                raise ParameterError(f"{option} {text!r}: a log range needs positive ends")
+            return [float(v) for v in np.geomspace(a, b, n)]
+        return [float(v) for v in np.linspace(a, b, n)]
+    values = [_number(v, option) for v in text.split(",") if v.strip()]
+    if not values:
+        raise ParameterError(f"{option} {text!r}: give comma-separated numbers")
+    return values
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ParameterError(f"{option}: {text.strip()!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{option}: {text.strip()!r} is not finite")
+    return v
 
 
 def check_steps(loads=None, approaches=None) -> tuple[str, np.ndarray]:

@@ -26,6 +26,7 @@ from enum import Enum
 import numpy as np
 
 from roughcli.contact.kernel import InfluenceOperator, check_positive_definite
+from roughcli.description import check_hardness
 from roughcli.errors import ParameterError
 from roughcli.solvers._common import (
     CHECK_FAILED,
@@ -244,15 +245,7 @@ def make_solver(
             "the periodic kernel has no mean mode, so g0 cannot be prescribed: use --load "
             "(load control) with --boundary periodic"
         )
-    if hardness is not None and not (
-        isinstance(hardness, (int, float)) and not isinstance(hardness, bool)
-        and math.isfinite(hardness) and hardness > 0
-    ):
-        raise ParameterError(
-            f"`hardness` must be None (elastic) or a finite positive pressure in MPa, "
-            f"got {hardness!r}"
-        )
-    hardness = None if hardness is None else float(hardness)
+    hardness = check_hardness(hardness, "`hardness`")  # the one rule (roughcli.description)
     backend = cls(operator, tol=tol, max_iter=max_iter, hardness=hardness)
     return SectionSolver(operator, backend, tol=tol, hardness=hardness)
 

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..contact.areal import ArealOperator
+from ..description import check_hardness
 from ..errors import ParameterError
 from ._common import (
     ContactSolution,
@@ -82,8 +83,7 @@ def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = 
         raise ParameterError(
             "the periodic kernel has no mean mode, so g0 cannot be prescribed: use `force` "
             "(load control) with a periodic boundary")
-    if hardness is not None and not (math.isfinite(hardness) and hardness > 0):
-        raise ParameterError(f"`hardness` must be a positive pressure in MPa, got {hardness!r}")
+    hardness = check_hardness(hardness, "`hardness`")  # the one rule (roughcli.description)
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol < 1):
         raise ParameterError(f"`tol` must be a number in (0, 1), got {tol!r}")
     if max_iter is not None and (not isinstance(max_iter, int) or max_iter < 1):

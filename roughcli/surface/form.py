@@ -55,7 +55,7 @@ import numpy as np
 from ..errors import InputFormatError, ParameterError
 
 __all__ = ["FORM_KINDS", "MAX_POLY_DEGREE", "Form", "RowLevelling", "parse_form", "fit_form",
-           "fit_form_blocks", "level_rows"]
+           "fit_form_blocks", "level_rows", "stored_form"]
 
 FORM_KINDS = ("none", "mean", "plane", "poly:N", "cylinder-x", "cylinder-y", "sphere")
 MAX_POLY_DEGREE = 6
@@ -484,3 +484,30 @@ def level_rows(heights, valid, dx: float, method: str = "mean") -> RowLevelling:
     out = z - offset[:, None] - slope[:, None] * x[None, :]
     out = np.where(mask, out, z)
     return RowLevelling(heights=out, offset=offset, slope=slope, method=method)
+
+
+def stored_form(kind: str, coefficients, shape, dx: float, dy: float) -> Form:
+    """The form ``kind`` with the given coefficients [mm] on a map of ``shape``: nothing is
+    fitted. A result file stores ``form`` and ``form_coefficients_mm``; with the map's
+    shape and pixel sizes this evaluates the very surface the run removed (the basis and
+    its scaling depend on the shape and pixel sizes only).
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``kind``, or a number of coefficients that is not the kind's.
+    """
+    model, degree = parse_form(kind)
+    ny, nx = (int(n) for n in shape)
+    terms = _terms(model, degree, nx > 1, ny > 1)
+    coefficients = tuple(float(c) for c in coefficients)
+    if len(coefficients) != len(terms):
+        raise ParameterError(f"form {kind!r} on a {ny} x {nx} map has {len(terms)} terms, "
+                             f"got {len(coefficients)} coefficients")
+    scaling = _Scaling.of((ny, nx), dx, dy if ny > 1 else 0.0)
+    params = {"x_centre": scaling.xc, "x_half": scaling.hx, "y_centre": scaling.yc,
+              "y_half": scaling.hy}
+    return Form(kind=f"poly:{degree}" if model == "poly" else model, shape=(ny, nx),
+                dx=float(dx), dy=float(dy), terms=tuple(_term_name(t) for t in terms),
+                coefficients=coefficients, parameters=params, radius=math.nan, sq=math.nan,
+                count=0, _terms=tuple(terms), _scaling=scaling)
