@@ -173,7 +173,7 @@ def test_radius_y_lowers_the_force_at_the_same_approach(cli, map64, tmp_path):
     _solve(cli, map64, "--areal", "--g0", "2e-4", "--radius2", 50, "--radius-y2", 50,
            "-o", tmp_path / "sph.nc")
     cyl, sph = _open(tmp_path / "cyl.nc"), _open(tmp_path / "sph.nc")
-    assert sph.attrs["reduced_radius_y_mm"] == "50.0" and cyl.attrs["reduced_radius_y_mm"] == "inf"
+    assert sph.attrs["reduced_radius_y_mm"] == 50.0 and cyl.attrs["reduced_radius_y_mm"] == math.inf
     assert 0 < float(sph["force"]) < float(cyl["force"])
 
 
@@ -220,7 +220,7 @@ def test_mean_pressure_from_the_config(cli, map64, tmp_path):
     _solve(cli, map64, "--areal", "--config", cfg, "-o", out)
     ds = _open(out)
     assert float(ds["force"]) == pytest.approx(PBAR * AREA, rel=1e-9)
-    assert ds.attrs["radius_y2_mm"] == "500.0"
+    assert ds.attrs["radius_y2_mm"] == 500.0  # a number (issue 19), no longer the text
     both = tmp_path / "both.toml"
     both.write_text("[loading]\nmean_pressure = 10.0\ng0 = 1e-4\n")
     res = cli("solve", map64, "--areal", "--config", both, "-o", tmp_path / "b.nc")

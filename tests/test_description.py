@@ -248,3 +248,22 @@ def test_hardness_is_checked_in_one_place_with_one_message():
             if "must be a positive pressure" in p.read_text(encoding="utf-8")
             and "hardness" in p.read_text(encoding="utf-8")]
     assert [str(p) for p in hits] == ["roughcli/description.py"]
+
+
+@pytest.mark.parametrize("extra", [{}, {"form": "poly:3"}, {"level": "rows", "form": "sphere"}])
+def test_the_overview_removes_the_form_the_result_stores(extra):
+    """plots/overview reads the form from the result (form, form_coefficients_mm) instead
+    of refitting it: the levelled map it draws is, row for row, the height the run solved."""
+    from roughcli.plots.overview import _levelled
+    from roughcli.runs.result_input import result_heightmap
+
+    ds = roughcli.solve_map(SAMPLE / "liner.h5", sections=[0.2, 0.4], g0=1e-4, fields=True,
+                            **extra)
+    hm, why = result_heightmap(ds)
+    assert hm is not None, why
+    z = _levelled(ds, hm)
+    for i, row in enumerate(ds.row.values):
+        solved = ds.height.values[i]
+        ok = np.isfinite(z[row])
+        assert ok.mean() > 0.9
+        np.testing.assert_allclose(z[row][ok], solved[ok], rtol=0, atol=1e-12 * np.ptp(solved))

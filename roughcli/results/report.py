@@ -48,13 +48,16 @@ SUMMARY_COLUMNS = {
 
 
 def plain_value(value):
-    """A NetCDF value as plain Python for CSV/JSON: ints, floats (NaN as None), str."""
+    """A NetCDF value as plain Python for CSV/JSON: ints, floats (NaN as None, +-inf as
+    "inf"/"-inf"), str."""
     if isinstance(value, np.ndarray):
         value = value.item()
     if isinstance(value, (np.integer,)):
         return int(value)
     if isinstance(value, (np.floating, float)):
         v = float(value)
+        if math.isinf(v):  # a flat body's radius: strict JSON has no Infinity
+            return "inf" if v > 0 else "-inf"
         return None if math.isnan(v) else v
     if isinstance(value, bytes):
         return value.decode()

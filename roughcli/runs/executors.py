@@ -14,7 +14,8 @@ import signal
 from roughcli.errors import MissingDependencyError, ParameterError
 
 __all__ = ["DASK_MISSING_MESSAGE", "InlineExecutor", "PoolExecutor", "DaskExecutor",
-           "require_dask", "make_executor", "held_signals", "worker_signals", "dask_setup"]
+           "require_dask", "make_executor", "held_signals", "worker_signals", "dask_setup",
+           "spawn_context", "process_pool", "pool_initializer"]
 
 
 @contextlib.contextmanager
@@ -104,11 +105,10 @@ class PoolExecutor:
     """The local process pool (spawn, like the pipeline's section pool)."""
 
     def __init__(self, workers: int):
-        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         self.pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_signals,
-                                        mp_context=multiprocessing.get_context("spawn"))
+                                        mp_context=spawn_context())
 
     def submit(self, fn, *args):
         with held_signals():  # a submit may start worker processes
@@ -239,3 +239,32 @@ def make_executor(executor, workers: int):
     if executor == "local" or executor is None:
         return InlineExecutor() if workers == 1 else PoolExecutor(workers)
     return DaskExecutor(executor, workers)
+
+
+def spawn_context():
+    """The start method of every worker process of the package: spawn, never fork (a
+    forked child can inherit locks held by BLAS or solver threads and hang)."""
+    import multiprocessing
+
+    return multiprocessing.get_context("spawn")
+
+
+def pool_initializer(initializer, initargs) -> None:
+    """In a worker of :func:`process_pool`: the worker signals, then ``initializer``."""
+    worker_signals()
+    if initializer is not None:
+        initializer(*initargs)
+
+
+@contextlib.contextmanager
+def process_pool(workers: int, initializer=None, initargs=()):
+    """The one factory of the local process pools (the sections of ``solve``, the sweeps;
+    :class:`PoolExecutor` of the batches uses the same start method): spawned workers,
+    signals held while they start (:func:`held_signals`), :func:`worker_signals` in each.
+    Leaving the block terminates the workers, so an interrupt does not wait for the queue.
+    """
+    with held_signals():
+        pool = spawn_context().Pool(workers, initializer=pool_initializer,
+                                    initargs=(initializer, initargs))
+    with pool:
+        yield pool

@@ -6,9 +6,7 @@ prints: progress goes through the ``on_section_done`` callback.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import multiprocessing
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -38,7 +36,7 @@ from roughcli.results.sections import (
     section_result,
     to_dataset,
 )
-from roughcli.runs.executors import held_signals, worker_signals
+from roughcli.runs.executors import process_pool
 from roughcli.solvers import SKIPPED, make_solver
 from roughcli.surface.conditioning import condition_sections, fit_map_form
 from roughcli.surface.form import Form
@@ -323,8 +321,7 @@ def _with_stress(prep, sections, mapper) -> list[SectionResult]:
 
 
 def _worker_init(prep: PreparedRun) -> None:
-    # Ctrl-C reaches the whole process group; the parent alone handles it and ends the pool.
-    worker_signals()
+    # (process_pool set the worker signals: the parent alone handles Ctrl-C)
     _WORKER.clear()
     _WORKER["prep"] = prep  # no solver here: a raising initializer makes Pool respawn forever
 
@@ -366,14 +363,8 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
     # hang. The prepared run (the chosen rows only) is pickled once per worker. The solver
     # is built once here first, so that bad parameters raise in the parent.
     build_solver(prep)
-    ctx = multiprocessing.get_context("spawn")
     chunk = max(1, min(4, len(rows) // (workers * 8)))
-    # Pool.__exit__ terminates the workers, so an interrupt does not wait for the queue.
-    # Signals are held while the workers start (see held_signals).
-    with contextlib.ExitStack() as stack:
-        with held_signals():
-            pool = stack.enter_context(ctx.Pool(workers, initializer=_worker_init,
-                                                initargs=(prep,)))
+    with process_pool(workers, _worker_init, (prep,)) as pool:
         for i, res in enumerate(pool.imap(_worker_solve, rows, chunksize=chunk)):
             results.append(res)
             if on_section_done:

@@ -15,7 +15,6 @@ differences between neighbouring steps with the same contact set
 from __future__ import annotations
 
 import math
-import multiprocessing
 import signal
 
 import numpy as np
@@ -31,6 +30,7 @@ from roughcli.results.curves import (
     step_values,
     sweep_dataset,
 )
+from roughcli.runs.executors import process_pool
 from roughcli.runs.pipeline import (
     FAST_SERIAL_POINTS,
     PreparedRun,
@@ -295,9 +295,8 @@ def _sweep_sections(prep, control, steps, workers, on_step_done):
             if on_step_done:
                 on_step_done((i + 1) * nstep, total, results[-1])
         return results
-    ctx = multiprocessing.get_context("spawn")  # see pipeline.solve_sections: no fork
     chunk = max(1, min(4, len(rows) // (workers * 8)))
-    with ctx.Pool(workers, initializer=_worker_init, initargs=(prep, control, steps)) as pool:
+    with process_pool(workers, _worker_init, (prep, control, steps)) as pool:
         for i, res in enumerate(pool.imap(_worker_sweep, rows, chunksize=chunk)):
             results.append(res)
             if on_step_done:
