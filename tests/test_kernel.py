@@ -78,6 +78,16 @@ def test_contact_modulus_refuses_impossible_materials(kwargs, match):
         contact_modulus(**args)
 
 
+def test_a_rigid_body_adds_no_compliance():
+    """SPEC Sec. 1 with E2 -> inf: E' = 2 E1 / (1 - nu1^2) [MPa]; two rigid bodies refused."""
+    assert contact_modulus(210e9, 0.3, math.inf, 0.3) == pytest.approx(
+        2 * 210e9 / (1 - 0.3**2) / 1e6, rel=1e-15)
+    assert contact_modulus(math.inf, 0.25, 70e9, 0.33) == pytest.approx(
+        2 * 70e9 / (1 - 0.33**2) / 1e6, rel=1e-15)
+    with pytest.raises(ParameterError, match="both inf: two rigid bodies have no contact modulus"):
+        contact_modulus(math.inf, 0.3, math.inf, 0.3)
+
+
 def test_operator_refuses_bad_grid():
     with pytest.raises(ParameterError, match="`pixel_size` must be positive in mm"):
         InfluenceOperator(10, 0.0, 1.0)

@@ -36,7 +36,6 @@ from roughcli.cli._options import (
     resolve_format,
     run_options,
 )
-from roughcli.config import build_from_options
 
 __all__ = ["batch", "batch_table"]
 
@@ -107,6 +106,7 @@ def batch(
     if workers is not None and workers < 1:
         fail(f"--workers = {workers} must be at least 1")
     parse_g0(g0)  # a bad --g0 is a usage error, before anything is read
+    from roughcli.config import build_from_options
     from roughcli.io.output import check_output_path, target_state, write_netcdf
     from roughcli.runs.batch import expand_inputs, require_dask, run_batch
 

@@ -39,7 +39,6 @@ from roughcli.cli._options import (
     resolve_format,
     run_options,
 )
-from roughcli.config import build_from_options
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
 
@@ -85,6 +84,8 @@ def solve(
     else:
         summary = SummaryFormat(resolve_format(fmt, json_output).value)
     parse_g0(run.g0)  # a bad --g0 is a usage error, before anything is read
+    from roughcli.config import build_from_options
+
     cfg = guarded(debug, build_from_options, config, command="solve", areal=areal, **run)
     from roughcli.config import plausibility_warnings
 

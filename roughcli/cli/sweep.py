@@ -35,7 +35,6 @@ from roughcli.cli._options import (
     progress_callback,
     run_options,
 )
-from roughcli.config import build_from_options
 
 __all__ = ["sweep", "parse_steps", "CurveFormat", "curves_table", "print_curves",
            "LOADS_WITH_AREAL"]
@@ -106,6 +105,8 @@ def sweep(
         steps = parse_steps(given, option)
     except typer.BadParameter as exc:
         fail(str(exc))
+    from roughcli.config import build_from_options
+
     cfg = guarded(debug, build_from_options, config, command="sweep", areal=areal, **run)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,

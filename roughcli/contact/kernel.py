@@ -55,8 +55,8 @@ def contact_modulus(modulus1: float, poisson1: float, modulus2: float, poisson2:
     """
     for name, value in (("modulus1", modulus1), ("modulus2", modulus2)):
         if not (value > 0) or math.isnan(value):
-            raise ParameterError(f"`{name}` must be a positive Young's modulus in Pa (inf: "
-                                 f"rigid), got {value!r}")
+            raise ParameterError(f"`{name}` must be a positive Young's modulus in Pa, got "
+                                 f"{value!r} (inf: a rigid body)")
     if math.isinf(modulus1) and math.isinf(modulus2):
         raise ParameterError("`modulus1` and `modulus2` are both inf: two rigid bodies have "
                              "no contact modulus")
