@@ -24,7 +24,7 @@ import numpy as np
 from roughcli._version import __version__
 from roughcli.io.hashing import file_sha256
 
-__all__ = ["run_attrs", "sweep_attrs", "areal_attrs", "edge_attrs", "form_attrs",
+__all__ = ["run_attrs", "sweep_attrs", "areal_attrs", "areal_sweep_attrs", "edge_attrs", "form_attrs",
            "stress_attrs", "body_attrs"]
 
 PAPER = ("Quintana Castillo, Luersen, Profito: Determination of contact pressure "
@@ -197,6 +197,45 @@ def areal_attrs(prep, command_line: str | None, solver: str, *, edge_threshold: 
             "section_reference_length_mm": base.reference_length,
             "section_reference_length_source": base.reference_length_source,
         })
+    return attrs
+
+
+def areal_sweep_attrs(prep, control: str, steps, solver: str, command_line: str | None, *,
+                      edge_threshold: float) -> dict:
+    """Global attributes of an areal sweep: those of the areal mode plus the curves'."""
+    attrs = areal_attrs(prep, command_line, solver, edge_threshold=edge_threshold)
+    steps = np.asarray(steps)
+    hm = prep.base.heightmap
+    listed = ", ".join(f"{v:.6g}" for v in steps)
+    area = hm.nx * hm.dx * hm.ny * hm.dy
+    attrs.update(
+        title="roughcontact: areal load sweep, contact curves of the whole map (3D)",
+        control=control,
+        sweep_steps=int(steps.size),
+        sweep_control=control,
+        mean_pressure_MPa=(f"per step: {listed}" if control == "load"
+                           else "n/a (displacement control)"),
+        force_N=(f"per step: mean pressure x {area:.6g} mm^2" if control == "load"
+                 else "n/a (displacement control)"),
+        g0_mm="solved per step" if control == "load" else f"per step: {listed}",
+        g0_rule="solved (load control)" if control == "load" else "given per step",
+        warm_start="each step starts from the previous step's pressure "
+                   "(solve_areal initial_pressure, no coarse-to-fine start); after a failed "
+                   "step the next starts cold",
+        stiffness_method="cell_area x 1' K_AA^-1 1 on the step's elastic contact nodes A "
+                         "(0 < p < H; frozen set, exact; SPEC Sec. 12): Cholesky of K_AA up "
+                         "to 3000 nodes, else PCG with K_AA by FFT and masking",
+        stiffness_fd_check_method="|(F[i+1]-F[i])/(g0[i]-g0[i+1]) - k[i]| / k[i] where steps "
+                                  "i and i+1 have the same contact set; NaN elsewhere",
+        kappa_fit="least squares through the origin of contact_fraction against "
+                  "pbar/(E* h'rms), E* = E'/2, pbar = F / map area, h'rms the areal RMS "
+                  "slope, on the steps with 0 < contact_fraction <= 0.1 (at least 3; else "
+                  "NaN)",
+        plastic_share=("plastic_fraction = count(p == H) / nodes per step (SPEC Sec. 10); the "
+                       "stiffness excludes the plastic nodes (they carry the constant H)"
+                       if prep.base.config.body1.hardness is not None
+                       else "none (elastic: no --hardness)"),
+    )
     return attrs
 
 

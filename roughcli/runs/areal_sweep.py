@@ -24,7 +24,8 @@ import numpy as np
 
 from roughcli.config import RunConfig
 from roughcli.errors import ParameterError, SolverError
-from roughcli.runs.areal import PreparedAreal, areal_attrs, prepare_areal
+from roughcli.results.attrs import areal_sweep_attrs
+from roughcli.runs.areal import AREAL_EDGE_THRESHOLD, PreparedAreal, prepare_areal
 
 __all__ = ["check_areal_steps", "prepare_areal_sweep", "run_areal_sweep"]
 
@@ -75,39 +76,8 @@ def prepare_areal_sweep(path, cfg: RunConfig, control: str, steps: np.ndarray) -
 
 def _sweep_attrs(prep: PreparedAreal, control: str, steps: np.ndarray, solver: str,
                  command_line: str | None) -> dict:
-    attrs = areal_attrs(prep, command_line, solver)
-    hm = prep.base.heightmap
-    listed = ", ".join(f"{v:.6g}" for v in steps)
-    area = hm.nx * hm.dx * hm.ny * hm.dy
-    attrs.update(
-        title="roughcontact: areal load sweep, contact curves of the whole map (3D)",
-        control=control,
-        sweep_steps=int(steps.size),
-        sweep_control=control,
-        mean_pressure_MPa=(f"per step: {listed}" if control == "load"
-                           else "n/a (displacement control)"),
-        force_N=(f"per step: mean pressure x {area:.6g} mm^2" if control == "load"
-                 else "n/a (displacement control)"),
-        g0_mm="solved per step" if control == "load" else f"per step: {listed}",
-        g0_rule="solved (load control)" if control == "load" else "given per step",
-        warm_start="each step starts from the previous step's pressure "
-                   "(solve_areal initial_pressure, no coarse-to-fine start); after a failed "
-                   "step the next starts cold",
-        stiffness_method="cell_area x 1' K_AA^-1 1 on the step's elastic contact nodes A "
-                         "(0 < p < H; frozen set, exact; SPEC Sec. 12): Cholesky of K_AA up "
-                         "to 3000 nodes, else PCG with K_AA by FFT and masking",
-        stiffness_fd_check_method="|(F[i+1]-F[i])/(g0[i]-g0[i+1]) - k[i]| / k[i] where steps "
-                                  "i and i+1 have the same contact set; NaN elsewhere",
-        kappa_fit="least squares through the origin of contact_fraction against "
-                  "pbar/(E* h'rms), E* = E'/2, pbar = F / map area, h'rms the areal RMS "
-                  "slope, on the steps with 0 < contact_fraction <= 0.1 (at least 3; else "
-                  "NaN)",
-        plastic_share=("plastic_fraction = count(p == H) / nodes per step (SPEC Sec. 10); the "
-                       "stiffness excludes the plastic nodes (they carry the constant H)"
-                       if prep.base.config.get("body1.hardness") is not None
-                       else "none (elastic: no --hardness)"),
-    )
-    return attrs
+    return areal_sweep_attrs(prep, control, steps, solver, command_line,
+                             edge_threshold=AREAL_EDGE_THRESHOLD)
 
 
 def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=None,
