@@ -175,9 +175,13 @@ class BodyPair:
 class Loading:
     """``[loading]``: displacement or load control, the logarithm's length, the boundary."""
 
-    g0: float | str | None = param("auto", "mm", "Rigid approach in mm (displacement control), "
-                                   "or 'auto' = 0.2 Sq (default: auto).", commands=NO_SWEEP,
-                                   cli_type=str)
+    g0: float | str | None = param(
+        "auto", "mm", "Initial gap g0 in mm at the reference point before loading (displacement "
+        "control): positive = the bodies are apart and only peaks above it touch, negative = "
+        "interference; or 'auto' = 0.2 Sq (default: auto).", commands=NO_SWEEP, cli_type=str,
+        cli_help={"batch": "Initial gap g0 in mm at the reference point before loading "
+                           "(displacement control): positive = apart, negative = interference; "
+                           "or 'auto' = 0.2 Sq of each file (default: auto)."})
     load: float | None = param(None, "N/mm", "Normal force per unit length in N/mm (load control; "
                                "default: off, displacement control).", commands=NO_SWEEP)
     mean_pressure: float | None = param(
@@ -328,11 +332,12 @@ class Sections:
     """``[sections]``: which rows are solved (at most one of positions, every, all)."""
 
     positions: tuple | None = param(None, "mm", "y positions in mm, e.g. 0,0.2,0.4 (nearest row; "
-                                    "default: the config's, else every row).", flag="--sections",
-                                    cli_type=str)
+                                    "default: the config's, else 5 evenly spaced rows, the paper's "
+                                    "choice: y = 0, 1/4, 1/2, 3/4, 1 of the map).",
+                                    flag="--sections", cli_type=str)
     every: int | None = param(None, "rows", "Solve every K-th row (in rows; default: off).")
-    all: bool = param(False, "", "Solve every row (default: the config's sections, else every "
-                      "row).", flag="--all-sections")
+    all: bool = param(False, "", "Solve every row (default: the config's sections, else 5 evenly "
+                      "spaced rows).", flag="--all-sections")
 
 
 @dataclass(frozen=True)
@@ -342,9 +347,9 @@ class Stress:
     enabled: bool = param(False, "", "Subsurface stress under each solved section: von Mises and "
                           "shear maxima (default: off).", flag="--stress", switch="--stress/--no-stress",
                           commands=("solve",))
-    depth: float | None = param(None, "mm", "Depth of the stress grid in mm (default: 3 x the "
-                                "widest contact half-width).", flag="--stress-depth",
-                                commands=("solve",))
+    depth: float | None = param(None, "mm", "Depth of a uniform stress grid in mm (default: a "
+                                "graded grid, 1/20 of the narrowest to 3 x the widest contact "
+                                "half-width).", flag="--stress-depth", commands=("solve",))
     points: int = param(100, "", "Depth points of the stress grid (default 100).",
                         flag="--stress-points", commands=("solve",))
     friction: float = param(0.0, "1", "Coulomb friction coefficient of full sliding for the stress "

@@ -23,11 +23,13 @@ import typer
 from roughcli.description import PARAMS, cli_params
 
 __all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format",
-           "progress_callback", "parse_g0", "run_options", "RunValues",
-           "option_annotation", "CHOICES", "ConfigOpt", "OverwriteOpt", "QuietOpt", "DebugOpt",
+           "progress_callback", "ProgressDetail", "parse_g0", "run_options", "RunValues",
+           "option_annotation", "CHOICES", "ConfigOpt", "OverwriteOpt", "QuietOpt", "DebugOpt", "AllRowsOpt",
            "ArealOpt", "SolverChoice", "DecimalChoice", "LevelChoice", "FilterEndsChoice",
            "BoundaryChoice", "MissingChoice", "ChannelOpt", "DecimalOpt", "HeightUnitOpt",
            "LengthUnitOpt", "PixelSizeOpt", "LevelOpt", "FormOpt", "FilterEndsOpt"]
+
+
 class OutputFormat(str, Enum):
     """``--format`` of every command: one grammar for machine-readable output."""
 
@@ -80,6 +82,7 @@ def parse_g0(value: str | None):
 # Options of the commands themselves (not of the run description), one declaration each.
 ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config; flags override it (default: none, built-in defaults).", show_default=False)]
 OverwriteOpt = Annotated[bool, typer.Option(help="Replace an existing output file.")]
+AllRowsOpt = Annotated[bool, typer.Option("--all-rows", help="Print every row of the table (default: above 50 rows, the first 10, the last 5 and each column's min, median and max).", show_default=False)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 ArealOpt = Annotated[bool, typer.Option("--areal", help="Solve the whole map as one areal (3D) contact; with --sections, also those rows as sections, compared.")]
@@ -164,6 +167,13 @@ def run_options(command: str):
     return decorate
 
 
+class ProgressDetail:
+    """An item for a progress callback that carries the bar's detail text only."""
+
+    def __init__(self, text: str):
+        self.progress_detail = text
+
+
 @contextmanager
 def progress_callback(console, description: str, total: int, quiet: bool, done: list):
     """Yield an ``on_..._done(i, n, item)`` callback; a rich bar only on a terminal.
@@ -176,15 +186,25 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
 
         yield count
         return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    with Progress("[progress.description]{task.description}", BarColumn(),
-                  MofNCompleteColumn(), TimeElapsedColumn(), console=console,
-                  transient=True) as progress:
-        task = progress.add_task(description, total=total)
+    # the estimate of the time left is rich's (a moving average of the recent speed);
+    # `detail` holds a line from the item (e.g. the areal solver's residual), plain text
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(),
+                  MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"),
+                  TimeRemainingColumn(), TextColumn("{task.fields[detail]}", markup=False),
+                  console=console, transient=True) as progress:
+        task = progress.add_task(description, total=total, detail="")
 
         def tick(i, n, item):
             done[0] = i
-            progress.update(task, completed=i)
+            progress.update(task, completed=i, detail=getattr(item, "progress_detail", ""))
 
         yield tick

@@ -118,6 +118,12 @@ def check_output_path(path, overwrite: bool, inputs=()) -> Path:
             "-o - is not supported: NetCDF is binary; give a file path and use "
             "--format json|csv for output on stdout"
         )
+    if Path(path).suffix.lower() != ".nc":
+        raise OutputError(
+            f"output {str(path)!r} does not end in .nc: the result is a NetCDF file; give -o "
+            f"{Path(path).with_suffix('.nc').name} (a figure comes from `roughcontact plot "
+            f"RESULT.nc -o FIGURE.png`)"
+        )
     return check_target(path, overwrite, inputs=inputs)
 
 

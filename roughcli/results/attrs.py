@@ -23,6 +23,7 @@ import numpy as np
 
 from roughcli._version import __version__
 from roughcli.io.hashing import file_sha256
+from roughcli.surface.sections import SectionChoice, describe_choice
 
 __all__ = ["run_attrs", "sweep_attrs", "areal_attrs", "areal_sweep_attrs", "edge_attrs", "form_attrs",
            "stress_attrs", "body_attrs"]
@@ -103,6 +104,9 @@ def run_attrs(prep, command_line: str | None = None) -> dict:
         "reference_length_mm": prep.reference_length,
         "reference_length_source": prep.reference_length_source,
         "boundary": cfg.loading.boundary,
+        "sections_chosen": describe_choice(SectionChoice(
+            positions=cfg.sections.positions, every=cfg.sections.every,
+            all=bool(cfg.sections.all))),
         "solver": cfg.solver.name,
         "solver_tol": cfg.solver.tol,
         "solver_max_iter": _max_iter(cfg),
@@ -261,7 +265,8 @@ def stress_attrs(cfg) -> dict:
     return {"stress": "plane-strain half-space stresses in body 1 under each solved section, "
                       "superposed strip solutions (SPEC Sec. 11)",
             "stress_depth_mm": cfg.stress.depth if cfg.stress.depth is not None
-            else "auto: 3 x the widest contact half-width of the run (length / 4 without contact)",
+            else ("auto: geometric from 1/20 of the narrowest to 3 x the widest contact "
+                  "half-width of the run (uniform to length / 4 without contact)"),
             "stress_points": cfg.stress.points, "friction": cfg.stress.friction,
             "stress_poisson": cfg.body1.poisson}
 

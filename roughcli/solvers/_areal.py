@@ -117,8 +117,12 @@ class ArealBackend:
 
     name = "areal"
 
-    def __init__(self, operator: ArealOperator, *, tol: float, max_iter: int | None):
+    def __init__(self, operator: ArealOperator, *, tol: float, max_iter: int | None,
+                 on_iteration=None):
         self.operator = operator
+        # on_iteration(step, max_iter, worst / threshold): after each Polonsky-Keer step of
+        # this grid (not the coarse starts), for a progress display; None: not called
+        self.on_iteration = on_iteration
         self.tol = float(tol)
         self.max_iter = _DEFAULT_MAX_ITER if max_iter is None else int(max_iter)
         self.sparse_max = _SPARSE_MAX
@@ -409,13 +413,25 @@ class ArealBackend:
                     u = op.matvec(p.reshape(shape)).ravel()  # drift-free, for the test
                     fresh, since_refresh = True, 0
                     continue
+            if self.on_iteration is not None:
+                self.on_iteration(step, self.max_iter, worst / thr if thr > 0 else math.inf)
             open_pl = pl[w[pl] + g0_cur > 0] if pl.size else pl
             if not fi.size:
                 # nothing free to move: let the violating nodes in by one local step
                 viol = np.concatenate([cand, open_pl])
                 if not viol.size:
                     break
-                p[viol] = np.clip(p[viol] - (w[viol] + g0_cur) / k00, 0.0, h)
+                # a projected steepest-descent step with the exact line search: the local
+                # step -e / K_00 of every node at once overshoots by the sum of their
+                # interactions (the 3D kernel's off-diagonal mass dwarfs K_00), which made
+                # a capped displacement-controlled sphere flip between all-plastic and
+                # no-contact forever
+                d = np.zeros(n)
+                d[viol] = -(w[viol] + g0_cur)
+                kd = op.matvec(d.reshape(shape)).ravel()
+                curv = float(d @ kd)
+                alpha = float(d @ d) / curv if curv > 0 else 1.0 / k00
+                p[viol] = np.clip(p[viol] + alpha * d[viol], 0.0, h)
                 if load:
                     p = _rescale(p, target, h)
                 sup = np.flatnonzero(p)
