@@ -30,7 +30,7 @@ __all__ = ["solve_map", "solve_areal", "sweep_map", "solve_profile", "options_of
 #: The options of ``solve`` and ``sweep`` that only the command line has: where the file
 #: goes and what is printed (the API returns the Dataset instead).
 CLI_ONLY = frozenset({"output", "overwrite", "fmt", "summary", "json_output", "strict",
-                      "quiet", "debug", "help"})
+                      "all_rows", "quiet", "debug", "help"})
 
 
 def options_of(command: str) -> tuple[str, ...]:
