@@ -137,18 +137,18 @@ class PreparedAreal:
 
 def _section_choice(cfg: RunConfig) -> SectionChoice | None:
     """The sections to compare, or None when neither the flags nor the config chose any."""
-    if not (cfg["sections.positions"] is not None or cfg["sections.every"] is not None
-            or cfg["sections.all"]):
+    if not (cfg.sections.positions is not None or cfg.sections.every is not None
+            or cfg.sections.all):
         return None
-    return SectionChoice(positions=cfg["sections.positions"], every=cfg["sections.every"],
-                         all=bool(cfg["sections.all"]))
+    return SectionChoice(positions=cfg.sections.positions, every=cfg.sections.every,
+                         all=bool(cfg.sections.all))
 
 
 def _check_loading(cfg: RunConfig) -> None:
-    if cfg["loading.load"] is not None:
+    if cfg.loading.load is not None:
         raise ParameterError("--load (loading.load) is a section load in N/mm: with --areal give "
                              "--mean-pressure MPA (load control) or --g0 MM")
-    if cfg["loading.boundary"] == "periodic" and cfg["loading.mean_pressure"] is None:
+    if cfg.loading.boundary == "periodic" and cfg.loading.mean_pressure is None:
         raise ParameterError("a periodic areal map has no mean mode, so g0 cannot be prescribed: "
                              "give --mean-pressure (load control) with --boundary periodic")
 
@@ -161,10 +161,10 @@ def _shape_up_front(path: Path, cfg: RunConfig):
         return None
     if not reader.partial:
         return None
-    options = ReadOptions(pixel_size=cfg["input.pixel_size"], height_unit=cfg["input.height_unit"],
-                          dataset=cfg["input.dataset"], length_unit=cfg["input.length_unit"],
-                          decimal=cfg["input.decimal"],
-                          resample=bool(cfg["input.resample"]))
+    options = ReadOptions(pixel_size=cfg.input.pixel_size, height_unit=cfg.input.height_unit,
+                          dataset=cfg.input.dataset, length_unit=cfg.input.length_unit,
+                          decimal=cfg.input.decimal,
+                          resample=bool(cfg.input.resample))
     return read_heightmap(path, options, rows=[]).full_shape
 
 
@@ -183,13 +183,13 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     path = (Path(path) if not in_memory else
             Path(path.source) if path.source is not None else Path("<in-memory height map>"))
     _check_loading(cfg)
-    boundary = cfg["loading.boundary"]
-    budget = float(cfg["solver.memory_budget"])
+    boundary = cfg.loading.boundary
+    budget = float(cfg.solver.memory_budget)
     shape = None if in_memory else _shape_up_front(path, cfg)
     if shape is not None and len(shape) == 2:
         check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget)
-    lambda_c, lambda_s = cfg["input.lambda_c"], cfg["input.lambda_s"]
-    ends = cfg["input.filter_ends"]
+    lambda_c, lambda_s = cfg.input.lambda_c, cfg.input.lambda_s
+    ends = cfg.input.filter_ends
     if (lambda_c is not None or lambda_s is not None) and ends == "discard":
         raise ParameterError("--filter-ends discard would crop the map differently in x and y: "
                              "the areal mode uses --filter-ends renormalise (the default)")
@@ -216,9 +216,9 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
         # the compared sections solve the rows of the surface the areal mode solves
         base = replace(base, config=cfg, missing={
             k: replace(m, heights=heights[k]) for k, m in base.missing.items()})
-    radius_y = reduced_radius(cfg["body1.radius_y"], cfg["body2.radius_y"])
+    radius_y = reduced_radius(cfg.body1.radius_y, cfg.body2.radius_y)
     gap = areal_gap(hm.nx, hm.ny, hm.dx, hm.dy, heights, base.radius, radius_y)
-    mean_p = cfg["loading.mean_pressure"]
+    mean_p = cfg.loading.mean_pressure
     force = None if mean_p is None else float(mean_p) * hm.nx * hm.dx * hm.ny * hm.dy
     choice = _section_choice(cfg)
     rows = (np.zeros(0, dtype=np.int64) if choice is None
@@ -278,8 +278,8 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     hm = prep.base.heightmap
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
-                           hardness=cfg.get("body1.hardness"),  # None until [body1] hardness exists
-                           tol=cfg["solver.tol"], max_iter=cfg["solver.max_iter"],
+                           hardness=cfg.body1.hardness,  # None until [body1] hardness exists
+                           tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
                            on_iteration=on_iteration)
     total = 1 + int(prep.section_rows.size)
     if on_step_done:
@@ -289,7 +289,7 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
         if on_step_done:
             on_step_done(1 + i, total, item)
 
-    sections = _solve_sections(prep, cfg["solver.workers"], section_done)
+    sections = _solve_sections(prep, cfg.solver.workers, section_done)
     comparison = SectionComparison.from_sections(sections) if sections else None
     x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
     y = np.arange(hm.ny) * hm.dy

@@ -56,13 +56,13 @@ def prepare_areal_sweep(path, cfg: RunConfig, control: str, steps: np.ndarray) -
     Raises before any solve: a periodic boundary with approaches (no mean mode), mean
     pressures at or above the hardness, and everything :func:`prepare_areal` refuses.
     """
-    if control == "displacement" and cfg["loading.boundary"] == "periodic":
+    if control == "displacement" and cfg.loading.boundary == "periodic":
         raise ParameterError("a periodic areal map has no mean mode, so g0 cannot be "
                              "prescribed: sweep --mean-pressures with --boundary periodic")
     if control == "load":
         cfg = cfg.with_values(loading__mean_pressure=float(steps[0]), loading__g0=None,
                               loading__load=None)
-        hardness = cfg.get("body1.hardness")
+        hardness = cfg.body1.hardness
         if hardness is not None and float(steps.max()) >= hardness:
             raise ParameterError(
                 f"`mean_pressures` up to {float(steps.max()):.6g} MPa: a mean pressure must "
@@ -117,7 +117,7 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
     prep = replace(prep, section_rows=np.zeros(0, dtype=np.int64))  # no compared sections
     cfg = prep.base.config
     hm = prep.base.heightmap
-    hardness = cfg.get("body1.hardness")
+    hardness = cfg.body1.hardness
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
     y = np.arange(hm.ny) * hm.dy
@@ -127,8 +127,8 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
     for j, value in enumerate(steps):
         kwargs = ({"force": float(value) * op.area} if control == "load"
                   else {"g0": float(value)})
-        solution = solve_areal(op, prep.gap, hardness=hardness, tol=cfg["solver.tol"],
-                               max_iter=cfg["solver.max_iter"], initial_pressure=start,
+        solution = solve_areal(op, prep.gap, hardness=hardness, tol=cfg.solver.tol,
+                               max_iter=cfg.solver.max_iter, initial_pressure=start,
                                **kwargs)
         solver_name = solution.solver
         record = dict(areal_result(solution, x, y, hm.dx, hm.dy, None, {}).scalars)

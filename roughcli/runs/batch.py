@@ -230,7 +230,7 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
     if loads is not None or approaches is not None:
         from roughcli.runs.sweep import check_steps, with_sweep
 
-        if cfg["output.fields"]:
+        if cfg.output.fields:
             raise ParameterError("a sweep writes curves, not fields: drop --fields")
         cfg = with_sweep(cfg, *check_steps(loads, approaches))
     workers = default_workers() if workers is None else int(workers)
