@@ -255,7 +255,7 @@ def test_the_overview_removes_the_form_the_result_stores(extra):
     """plots/overview reads the form from the result (form, form_coefficients_mm) instead
     of refitting it: the levelled map it draws is, row for row, the height the run solved."""
     from roughcli.plots.overview import _levelled
-    from roughcli.runs.result_input import result_heightmap
+    from roughcli.results.inputs import result_heightmap
 
     ds = roughcli.solve_map(SAMPLE / "liner.h5", sections=[0.2, 0.4], g0=1e-4, fields=True,
                             **extra)

@@ -37,7 +37,7 @@ from roughcli.plots import (
     section_normalisation,
     select_section,
 )
-from roughcli.runs.result_input import result_heightmap
+from roughcli.results.inputs import result_heightmap
 
 runner = CliRunner()
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

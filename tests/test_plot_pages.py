@@ -28,7 +28,7 @@ from roughcli.plots.areal import (
 from roughcli.plots.common import display_length
 from roughcli.plots.curves import APPROACH_LABEL, curves_figure, hidden_note
 from roughcli.plots.overview import MAX_SECTION_LINES, overview_figure
-from roughcli.runs.result_input import result_heightmap
+from roughcli.results.inputs import result_heightmap
 
 runner = CliRunner()
 

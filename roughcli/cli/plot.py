@@ -68,7 +68,7 @@ def plot(
                      "pressure map (drop --section)")
             return areal_figure(ds)
         if section is None:
-            from roughcli.runs.result_input import result_heightmap
+            from roughcli.results.inputs import result_heightmap
 
             heightmap, why = result_heightmap(ds)
             return overview_figure(ds, heightmap, missing_reason=why)

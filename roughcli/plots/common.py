@@ -2,7 +2,7 @@
 
 Plots read results only: :func:`open_result` loads a file written by ``solve``; the
 input height map, where a figure shows it, is read by the caller
-(:func:`roughcli.runs.result_input.result_heightmap`) and passed in.
+(:func:`roughcli.results.inputs.result_heightmap`) and passed in.
 """
 
 from __future__ import annotations

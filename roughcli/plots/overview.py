@@ -2,7 +2,7 @@
 the levelled height map with the solved sections.
 
 The height map is an argument: plots read results only, the caller reads the input
-(:func:`roughcli.runs.result_input.result_heightmap`) and passes it, or passes why it could
+(:func:`roughcli.results.inputs.result_heightmap`) and passes it, or passes why it could
 not.
 """
 
@@ -98,7 +98,7 @@ def overview_figure(ds, heightmap=None, *, missing_reason: str = "height map not
         contact are marked on the section lines).
     heightmap : HeightMap, optional
         The input map (the caller reads it, e.g. with
-        :func:`roughcli.runs.result_input.result_heightmap`); None: the map panel shows
+        :func:`roughcli.results.inputs.result_heightmap`); None: the map panel shows
         ``missing_reason`` instead. The map is
         drawn levelled with the reference stored in the result, block-averaged for display
         to at most :data:`MAP_DISPLAY_PIXELS` pixels a side (702 -> 234: 3 x 3 means).
