@@ -49,7 +49,7 @@ LOADING_FLAGS = {"g0": "--g0 (mm)", "load": "--load (N/mm)", "mean_pressure": "-
 
 def param(default, unit: str, help: str, *, flag: str | None = None, commands=ALL,
           choices: tuple | None = None, switch: str | None = None, cli_type: Any = None,
-          cli_help: dict | None = None):
+          cli_help: dict | None = None, attr: str | None = None, absent: str | None = None):
     """A field of the description with its metadata.
 
     Parameters
@@ -74,11 +74,17 @@ def param(default, unit: str, help: str, *, flag: str | None = None, commands=AL
         ``auto``; ``--sections`` is text: comma-separated positions).
     cli_help : dict, optional
         command -> help where one command says more (``--workers``).
+    attr : str, optional
+        The global attribute of the result file that records the value as given (e.g.
+        ``"poisson{n}"``; :func:`roughcli.results.attrs.described` writes it).
+    absent : str, optional
+        That attribute's text when the value is None ("none (elastic)").
     """
     return field(default=default, metadata={"unit": unit, "help": help, "flag": flag,
                                             "commands": commands, "choices": choices,
                                             "switch": switch, "cli_type": cli_type,
-                                            "cli_help": cli_help or {}})
+                                            "cli_help": cli_help or {}, "attr": attr,
+                                            "absent": absent})
 
 
 def check_hardness(value, name: str = "--hardness") -> float | None:
@@ -111,11 +117,12 @@ class Body:
     modulus: float = param(210e9, "Pa", "Young's modulus of the {body} in Pa (default: 2.1e11; "
                            "inf: rigid).", flag="--modulus{n}")
     poisson: float = param(0.3, "1", "Poisson's ratio of the {body} (dimensionless; default: 0.3).",
-                           flag="--poisson{n}")
+                           flag="--poisson{n}", attr="poisson{n}")
     radius: float = param(math.inf, "mm", "Radius of the {body} in mm (default: inf, flat).",
-                          flag="--radius{n}")
+                          flag="--radius{n}", attr="radius{n}_mm")
     radius_y: float = param(math.inf, "mm", "Radius of the {body} in the y-z plane in mm, "
-                            "--areal only (default inf{flat_y}).", flag="--radius-y{n}")
+                            "--areal only (default inf{flat_y}).", flag="--radius-y{n}",
+                            attr="radius_y{n}_mm")
 
     #: "body1" or "body2" (the messages name the table)
     _table = "body2"
@@ -148,7 +155,8 @@ class RoughBody(Body):
     # elastic-perfectly-plastic cap on the pressure (SPEC Sec. 10); None: elastic
     hardness: float | None = param(None, "MPa", "Hardness of the rough body in MPa: caps the "
                                    "pressure (elastic-perfectly-plastic); default none (elastic).",
-                                   flag="--hardness")
+                                   flag="--hardness", attr="hardness1_MPa",
+                                   absent="none (elastic)")
     _table = "body1"
 
     def __post_init__(self):
@@ -186,12 +194,13 @@ class Loading:
                                "default: off, displacement control).", commands=NO_SWEEP)
     mean_pressure: float | None = param(
         None, "MPa", "Nominal mean pressure in MPa (load control): the areal force is pbar x map "
-        "area, a section's load pbar x its length (default: off).", commands=NO_SWEEP)
+        "area, a section's load pbar x its length (default: off).", commands=NO_SWEEP,
+        attr="mean_pressure_MPa", absent="n/a (not given)")
     reference_length: float | None = param(
         None, "mm", "Reference length l of the logarithm in mm (default: 1; under load control "
         "with L >= 4 mm, L).")
     boundary: str = param("free", "", "free (the paper) or periodic (default: free).",
-                          choices=("free", "periodic"))
+                          choices=("free", "periodic"), attr="boundary")
 
     def __post_init__(self):
         given = [k for k in LOADING_KEYS if getattr(self, k) is not None
@@ -225,9 +234,10 @@ class Solver:
     """``[solver]``: backend, tolerance, limits."""
 
     name: str = param("fast", "", "fast (an exact active-set method) or clarabel (the paper's QP) "
-                      "(default: fast).", flag="--solver", choices=("fast", "clarabel"))
+                      "(default: fast).", flag="--solver", choices=("fast", "clarabel"),
+                      attr="solver")
     tol: float = param(1e-9, "1", "Gap and penetration tolerance (dimensionless), relative to the "
-                       "largest initial interference (default: 1e-9).")
+                       "largest initial interference (default: 1e-9).", attr="solver_tol")
     max_iter: int | None = param(None, "", "Iteration limit per section: fast counts contact-set "
                                  "updates (default 100), clarabel interior-point iterations "
                                  "(default 200).")
@@ -238,7 +248,8 @@ class Solver:
                            "the machine's cores)."})
     memory_budget: float = param(
         2048.0, "MiB", "Refuse a request whose solve would need more than this many MiB (the "
-        "chosen sections held together, or the whole map with --areal; default 2048).")
+        "chosen sections held together, or the whole map with --areal; default 2048).",
+        attr="memory_budget_MiB")
 
     def __post_init__(self):
         budget = self.memory_budget
@@ -263,7 +274,7 @@ class SurfacePreparation:
                                     "does not say (default: read from the file).")
     level: str = param("plane", "", "plane (default: remove --form), rows (each row's mean, then "
                        "--form), mean or none (instead of --form).",
-                       choices=("plane", "mean", "none", "rows"))
+                       choices=("plane", "mean", "none", "rows"), attr="levelling")
     dataset: str | None = param(None, "", "HDF5/NetCDF variable holding the heights (default: the "
                                 "only 2-D one).")
     length_unit: str | None = param(None, "", "Unit of a line scan's x column (m, mm, um, nm), "
@@ -278,23 +289,26 @@ class SurfacePreparation:
     resample: bool = param(False, "", "Resample a non-uniform line scan onto a uniform grid "
                            "(default: no).", switch="--resample/--no-resample")
     missing: str = param("interpolate", "", "Invalid points: interpolate (linear along x), error, "
-                         "drop (default: interpolate).", choices=("interpolate", "error", "drop"))
+                         "drop (default: interpolate).", choices=("interpolate", "error", "drop"),
+                         attr="missing_policy")
     max_gap: int = param(5, "points", "Longest run of invalid points that interpolate bridges "
-                         "(in points; default: 5).")
+                         "(in points; default: 5).", attr="missing_max_gap_points")
     # form removed from the whole map (roughcli.surface.form)
     form: str = param("plane", "", "Form removed from the whole map: none, plane (default), "
                       "poly:N, cylinder-x, cylinder-y, sphere.")
     # ISO 16610-21/-61 Gaussian cut-offs (roughcli.surface.filters); None: no filter
     lambda_c: float | None = param(None, "mm", "ISO 16610-21 Gaussian cut-off in mm along x: solve "
-                                   "the roughness (default: no filter).")
+                                   "the roughness (default: no filter).", attr="lambda_c_mm",
+                                   absent="none")
     lambda_s: float | None = param(None, "mm", "Short-wave Gaussian cut-off in mm, applied first "
-                                   "(default: none).")
+                                   "(default: none).", attr="lambda_s_mm", absent="none")
     filter_ends: str = param("renormalise", "", "Filter ends: renormalise (ISO 16610-28, default) "
                              "or discard (cut lambda_c off each end).",
                              choices=("renormalise", "discard"))
     # opt-in spike removal: threshold in robust standard deviations; None: off
     despike: float | None = param(None, "1", "Remove spikes beyond SIGMA robust std of their "
-                                  "neighbours (default: off); filled like invalid points.")
+                                  "neighbours (default: off); filled like invalid points.",
+                                  attr="despike_sigma", absent="off")
 
     def __post_init__(self):
         _choice(self, "decimal", "input.decimal = {value!r} must be '.' or ','")
@@ -351,9 +365,10 @@ class Stress:
                                 "graded grid, 1/20 of the narrowest to 3 x the widest contact "
                                 "half-width).", flag="--stress-depth", commands=("solve",))
     points: int = param(100, "", "Depth points of the stress grid (default 100).",
-                        flag="--stress-points", commands=("solve",))
+                        flag="--stress-points", commands=("solve",), attr="stress_points")
     friction: float = param(0.0, "1", "Coulomb friction coefficient of full sliding for the stress "
-                            "(default 0).", flag="--friction", commands=("solve",))
+                            "(default 0).", flag="--friction", commands=("solve",),
+                            attr="friction")
 
     def __post_init__(self):
         if self.depth is not None and not (math.isfinite(self.depth) and self.depth > 0):
@@ -500,6 +515,8 @@ class Param:
     switch: str | None
     cli_type: Any  # float, int, bool, str (the option's type; None allowed)
     cli_help: dict
+    attr: str | None  # the result attribute that records the value (None: not one-to-one)
+    absent: str | None  # that attribute's text for None
 
     def help_for(self, command: str) -> str:
         return self.cli_help.get(command, self.help)
@@ -522,7 +539,8 @@ def _params() -> tuple:
                 cli_type = bool
             out.append(Param(flag.lstrip("-").replace("-", "_"), flag, f"{table}.{f.name}",
                              m["unit"], SCHEMA[table][f.name][2], help_, m["commands"],
-                             m["choices"], m["switch"], cli_type, m["cli_help"]))
+                             m["choices"], m["switch"], cli_type, m["cli_help"],
+                             m["attr"] and m["attr"].format(n=n), m["absent"]))
     return tuple(out)
 
 

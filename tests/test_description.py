@@ -267,3 +267,23 @@ def test_the_overview_removes_the_form_the_result_stores(extra):
         ok = np.isfinite(z[row])
         assert ok.mean() > 0.9
         np.testing.assert_allclose(z[row][ok], solved[ok], rtol=0, atol=1e-12 * np.ptp(solved))
+
+
+def test_each_declared_attribute_records_its_parameter():
+    """A parameter declared with ``attr`` reaches the result under that name, with its
+    value (or its ``absent`` text): the name lives in the description only."""
+    values = {"poisson1": 0.25, "radius1": 20.0, "hardness": 2500.0, "poisson2": 0.2,
+              "radius2": 50.0, "boundary": "free", "solver": "fast", "tol": 1e-8,
+              "level": "rows", "missing": "error", "max_gap": 3, "lambda_c": 0.25,
+              "despike": 5.0, "stress": True, "stress_points": 20, "friction": 0.1}
+    ds = roughcli.solve_map(_profile_map(), g0="auto", **values)
+    section = [p for p in PARAMS if p.attr and "solve" in p.commands
+               and not p.dotted.endswith("radius_y") and p.dotted != "solver.memory_budget"]
+    for p in section:
+        expected = values.get(p.name, p.absent if p.default is None else p.default)
+        assert ds.attrs[p.attr] == expected, (p.attr, ds.attrs[p.attr], expected)
+    areal = roughcli.solve_areal(_profile_map(), mean_pressure=1.0, radius_y1=100.0,
+                                 memory_budget=512.0)
+    for name, key in (("radius_y1", "radius_y1_mm"), ("memory_budget", "memory_budget_MiB")):
+        assert areal.attrs[key] == {"radius_y1": 100.0, "memory_budget": 512.0}[name]
+    assert areal.attrs["radius_y2_mm"] == math.inf and "hardness_MPa" not in areal.attrs

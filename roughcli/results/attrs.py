@@ -22,10 +22,11 @@ from datetime import UTC, datetime
 import numpy as np
 
 from roughcli._version import __version__
+from roughcli.description import PARAMS
 from roughcli.io.hashing import file_sha256
 from roughcli.surface.sections import SectionChoice, describe_choice
 
-__all__ = ["run_attrs", "sweep_attrs", "areal_attrs", "areal_sweep_attrs", "edge_attrs", "form_attrs",
+__all__ = ["described", "run_attrs", "sweep_attrs", "areal_attrs", "areal_sweep_attrs", "edge_attrs", "form_attrs",
            "stress_attrs", "body_attrs"]
 
 PAPER = ("Quintana Castillo, Luersen, Profito: Determination of contact pressure "
@@ -54,9 +55,7 @@ def _input(prep) -> dict:
         "input_shape": f"{hm.ny} x {hm.nx}",
         "pixel_size_x_mm": hm.dx,
         "pixel_size_y_mm": hm.dy if np.isfinite(hm.dy) else "n/a (single profile)",
-        "levelling": cfg.input.level,
-        "missing_policy": cfg.input.missing,
-        "missing_max_gap_points": cfg.input.max_gap,
+        **described(cfg, "input.level", "input.missing", "input.max_gap"),
     }
 
 
@@ -67,19 +66,31 @@ def body_attrs(prep) -> dict:
     na = "n/a (--contact-modulus given)"
     return {
         "modulus1_Pa": na if given else cfg.body1.modulus,
-        "poisson1": cfg.body1.poisson,
-        "radius1_mm": float(cfg.body1.radius),
-        "hardness1_MPa": (cfg.body1.hardness if cfg.body1.hardness is not None
-                          else "none (elastic)"),
+        **described(cfg, "body1.poisson", "body1.radius", "body1.hardness"),
         "modulus2_Pa": na if given else cfg.body2.modulus,
-        "poisson2": cfg.body2.poisson,
-        "radius2_mm": float(cfg.body2.radius),
+        **described(cfg, "body2.poisson", "body2.radius"),
         "contact_modulus_MPa": prep.contact_modulus,
         "contact_modulus_rule": ("given (--contact-modulus)" if given else
                                  "2 / [(1 - nu1^2)/E1 + (1 - nu2^2)/E2] (SPEC Sec. 1; a "
                                  "rigid body, modulus inf, adds no compliance)"),
         "reduced_radius_mm": float(prep.radius),
     }
+
+
+_BY_KEY = {p.dotted: p for p in PARAMS}
+
+
+def described(cfg, *keys) -> dict:
+    """The attributes that record these parameters of the run description as given: the
+    name and the text for "not given" are declared with the parameter
+    (:func:`roughcli.description.param`, ``attr`` and ``absent``)."""
+    out = {}
+    for key in keys:
+        p = _BY_KEY[key]
+        table, _, name = key.partition(".")
+        value = getattr(getattr(cfg, table), name)
+        out[p.attr] = p.absent if value is None else value
+    return out
 
 
 def _max_iter(cfg):
@@ -99,16 +110,14 @@ def run_attrs(prep, command_line: str | None = None) -> dict:
         "g0_mm": prep.g0 if prep.g0 is not None else "solved per section",
         "g0_rule": prep.g0_rule if prep.load is None else "solved (load control)",
         "load_N_per_mm": prep.load if prep.load is not None else "n/a (displacement control)",
-        "mean_pressure_MPa": (cfg.loading.mean_pressure if cfg.loading.mean_pressure is not None
-                              else "n/a (not given)"),
+        **described(cfg, "loading.mean_pressure"),
         "reference_length_mm": prep.reference_length,
         "reference_length_source": prep.reference_length_source,
-        "boundary": cfg.loading.boundary,
+        **described(cfg, "loading.boundary"),
         "sections_chosen": describe_choice(SectionChoice(
             positions=cfg.sections.positions, every=cfg.sections.every,
             all=bool(cfg.sections.all))),
-        "solver": cfg.solver.name,
-        "solver_tol": cfg.solver.tol,
+        **described(cfg, "solver.name", "solver.tol"),
         "solver_max_iter": _max_iter(cfg),
         **stress_attrs(cfg),
         "contact_set": "nodes with p > 0 exactly (exact complementarity; half-width is the "
@@ -170,9 +179,7 @@ def areal_attrs(prep, command_line: str | None, solver: str, *, edge_threshold: 
                               else "n/a (displacement control)"),
         "force_N": prep.force if prep.force is not None else "n/a (displacement control)",
         "map_area_mm2": hm.nx * hm.dx * hm.ny * hm.dy,
-        "boundary": cfg.loading.boundary,
-        "radius_y1_mm": float(cfg.body1.radius_y),
-        "radius_y2_mm": float(cfg.body2.radius_y),
+        **described(cfg, "loading.boundary", "body1.radius_y", "body2.radius_y"),
         "reduced_radius_x_mm": float(prep.radius_x),
         "reduced_radius_y_mm": float(prep.radius_y),
         "geometry": "gap = g0 + x^2/(2 Rx) + y^2/(2 Ry) - (z - z_ref), x and y from the map "
@@ -180,9 +187,9 @@ def areal_attrs(prep, command_line: str | None, solver: str, *, edge_threshold: 
         "areal_solver": solver,
         "areal_kernel": "Love's cell kernel; free: zero-padded 2nx x 2ny FFT (DC-FFT); "
                         "periodic: symbol 4 / (E' |q|)",
-        "solver_tol": cfg.solver.tol,
+        **described(cfg, "solver.tol"),
         "solver_max_iter": _max_iter(cfg),
-        "memory_budget_MiB": float(cfg.solver.memory_budget),
+        **described(cfg, "solver.memory_budget"),
         "memory_estimate_MiB": prep.memory_estimate_mib,
         **stress_attrs(cfg),
         "contact_set": "nodes with p > 0 exactly (exact complementarity)",
@@ -267,7 +274,7 @@ def stress_attrs(cfg) -> dict:
             "stress_depth_mm": cfg.stress.depth if cfg.stress.depth is not None
             else ("auto: geometric from 1/20 of the narrowest to 3 x the widest contact "
                   "half-width of the run (uniform to length / 4 without contact)"),
-            "stress_points": cfg.stress.points, "friction": cfg.stress.friction,
+            **described(cfg, "stress.points", "stress.friction"),
             "stress_poisson": cfg.body1.poisson}
 
 
@@ -275,7 +282,6 @@ def form_attrs(prep) -> dict:
     """Global attributes of the reference form, the despiking and the filter."""
     cfg, f, hm = prep.config, prep.form, prep.heightmap
     p = f.parameters
-    lc, ls = cfg.input.lambda_c, cfg.input.lambda_s
     out = {
         "form": f.kind,
         "form_rule": "--level rows: row means removed, then --form" if cfg.input.level == "rows"
@@ -290,11 +296,10 @@ def form_attrs(prep) -> dict:
         "levelling_slope_y": p.get("slope_y", 0.0),
         "form_sq_mm": f.sq,
         "sq_mm": prep.sq,
-        "despike_sigma": cfg.input.despike if cfg.input.despike is not None else "off",
+        **described(cfg, "input.despike"),
         "filter": ("ISO 16610-21 Gaussian profile filter along x of each section"
                    if cfg.input.filtered else "none"),
-        "lambda_c_mm": lc if lc is not None else "none",
-        "lambda_s_mm": ls if ls is not None else "none",
+        **described(cfg, "input.lambda_c", "input.lambda_s"),
     }
     if cfg.input.filtered:
         a, b = prep.x_range
