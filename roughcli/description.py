@@ -18,9 +18,18 @@ that take it; from those declarations come
 Each rule is checked once, in the ``__post_init__`` of the dataclass that owns the value
 (cross-table rules in :class:`RunDescription`), with one message per rule.
 
-Adding a parameter: one :func:`param` field in the section class below (and its line in
-``configs/default.toml``); the CLI flag, the TOML key and the API keyword follow. Its rule,
-if any, goes in that class's ``__post_init__``.
+Adding a parameter: one :func:`param` field in the section class below, e.g. in
+:class:`SurfacePreparation`::
+
+    detrend: bool = param(False, "", "Remove each row's linear trend (default: no).",
+                          switch="--detrend/--no-detrend", attr="detrend")
+
+Its rule, if any, goes in that class's ``__post_init__`` (one ``ParameterError`` message);
+its line goes in ``configs/default.toml`` and a valid value in ``VALUES`` of
+``tests/test_description.py`` (both tests fail until then). The CLI flag of ``solve``,
+``batch`` and ``sweep`` (``commands=`` narrows that), the TOML key ``[input] detrend``, the
+API keyword ``detrend=`` and, with ``attr``, the result attribute follow; the code reads it
+as ``cfg.input.detrend``.
 """
 
 from __future__ import annotations
