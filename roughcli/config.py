@@ -1,8 +1,10 @@
 """Run configuration: TOML file and/or flags, flags override the file.
 
-``SCHEMA`` lists every key with its type, unit and default; ``configs/default.toml``
+The keys, types, units and defaults are those of the typed description of a run
+(:mod:`roughcli.description`; ``SCHEMA`` is generated from it); ``configs/default.toml``
 documents the same keys and a test keeps the two in step. An unknown key is an error that
-suggests the closest valid one.
+suggests the closest valid one. :func:`build_config` returns a validated
+:class:`~roughcli.description.RunDescription` (``RunConfig`` is its former name).
 """
 
 from __future__ import annotations
@@ -10,114 +12,24 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from roughcli.description import (
+    LOADING_FLAGS,
+    LOADING_KEYS,
+    PARAMS,
+    SCHEMA,
+    RunDescription,
+    cli_params,
+    from_values,
+)
 from roughcli.errors import ConfigError, ParameterError
 
-__all__ = ["SCHEMA", "LOADING_KEYS", "RunConfig", "load_config_file", "build_config"]
+__all__ = ["SCHEMA", "LOADING_KEYS", "RunConfig", "RunDescription", "load_config_file",
+           "build_config", "plausibility_warnings", "build_from_options", "OPTION_PARAMS"]
 
-#: The loading keys, at most one of which is set: g0 (displacement control), load [N/mm]
-#: and mean_pressure [MPa] (load control).
-LOADING_KEYS = ("g0", "load", "mean_pressure")
-LOADING_FLAGS = {"g0": "--g0 (mm)", "load": "--load (N/mm)", "mean_pressure": "--mean-pressure (MPa)"}
-
-# section -> key -> (type, unit, default)
-SCHEMA = {
-    "body1": {
-        "modulus": (float, "Pa", 210e9),
-        "poisson": (float, "1", 0.3),
-        "radius": (float, "mm", math.inf),
-        # elastic-perfectly-plastic cap on the pressure (SPEC Sec. 10); None: elastic
-        "hardness": (float, "MPa", None),
-        "radius_y": (float, "mm", math.inf),  # y-z plane, areal mode only (SPEC Sec. 9)
-        # thermal conductivity for the contact conductance (SPEC Sec. 13); None: none
-        "conductivity": (float, "W/(m K)", None),
-    },
-    "body2": {
-        "modulus": (float, "Pa", 210e9),
-        "poisson": (float, "1", 0.3),
-        "radius": (float, "mm", math.inf),
-        "radius_y": (float, "mm", math.inf),
-        # the counter-face's measured map (rough on rough, roughcli.surface.composite)
-        "surface": (str, "", None),
-        "shift": (list, "mm", None),  # [X, Y] of the counter's first pixel; None: 0, 0
-        "conductivity": (float, "W/(m K)", None),
-    },
-    "loading": {
-        "g0": (object, "mm", "auto"),  # number, or "auto" = 0.2 Sq (paper Sec. 3.2)
-        "load": (float, "N/mm", None),
-        "mean_pressure": (float, "MPa", None),  # load control: F = pbar x area (or x length)
-        "reference_length": (float, "mm", None),
-        "boundary": (str, "", "free"),
-    },
-    "solver": {
-        "name": (str, "", "fast"),
-        "tol": (float, "1", 1e-9),
-        "max_iter": (int, "", None),
-        "workers": (int, "", None),
-        "memory_budget": (float, "MiB", 2048.0),  # refuse sections / areal maps that need more
-    },
-    "input": {
-        "pixel_size": (float, "mm", None),
-        "height_unit": (str, "", None),
-        "level": (str, "", "plane"),
-        "dataset": (str, "", None),
-        "length_unit": (str, "", None),
-        "decimal": (str, "", None),  # "." or ","; None: detected from the text
-        "channel": (str, "", None),
-        "resample": (bool, "", False),
-        "missing": (str, "", "interpolate"),
-        "max_gap": (int, "points", 5),
-        # form removed from the whole map: none, plane, poly:N (N <= 6), cylinder-x,
-        # cylinder-y, sphere (roughcli.surface.form)
-        "form": (str, "", "plane"),
-        # ISO 16610-21/-61 Gaussian cut-offs (roughcli.surface.filters); None: no filter
-        "lambda_c": (float, "mm", None),
-        "lambda_s": (float, "mm", None),
-        "filter_ends": (str, "", "renormalise"),
-        # opt-in spike removal: threshold in robust standard deviations; None: off
-        "despike": (float, "1", None),
-    },
-    "sections": {
-        "positions": (list, "mm", None),
-        "every": (int, "", None),
-        "all": (bool, "", False),
-    },
-    # subsurface stress under each solved section (roughcli.contact.stress, SPEC Sec. 11)
-    "stress": {
-        "enabled": (bool, "", False),
-        "depth": (float, "mm", None),  # None: 3 x the widest contact half-width of the run
-        "points": (int, "", 100),
-        "friction": (float, "1", 0.0),
-    },
-    "output": {
-        "fields": (bool, "", False),
-        "compress": (bool, "", False),
-    },
-}
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """Every parameter of a run, in the config's units (moduli in Pa, lengths in mm)."""
-
-    values: dict = field(default_factory=dict)  # "section.key" -> value
-    sources: dict = field(default_factory=dict)  # "section.key" -> "default"|"config"|"flag"
-
-    def __getitem__(self, dotted: str):
-        return self.values[dotted]
-
-    def get(self, dotted, default=None):
-        return self.values.get(dotted, default)
-
-    def with_values(self, **dotted_values) -> RunConfig:
-        values = dict(self.values)
-        sources = dict(self.sources)
-        for k, v in dotted_values.items():
-            values[k.replace("__", ".")] = v
-            sources[k.replace("__", ".")] = "flag"
-        return replace(self, values=values, sources=sources)
+#: The former name of the run description (dotted reads ``cfg["body1.modulus"]`` still work).
+RunConfig = RunDescription
 
 
 def _all_keys():
@@ -243,9 +155,21 @@ def build_config(config_file=None, **flags) -> RunConfig:
             section, key = dotted.split(".")
             values[dotted] = _coerce(section, key, v, "command line")
             sources[dotted] = "flag"
+    # --contact-modulus on the command line replaces the file's moduli, and a modulus flag
+    # the file's contact_modulus (as a loading flag replaces the file's loading).
+    moduli, cm = ("body1.modulus", "body2.modulus"), "bodies.contact_modulus"
+    if sources[cm] == "flag" and values[cm] is not None:
+        for k in moduli:
+            if sources[k] == "config":
+                values[k], sources[k] = SCHEMA[k.split(".")[0]]["modulus"][2], "default"
+    elif sources[cm] == "config" and any(sources[k] == "flag" for k in moduli):
+        values[cm], sources[cm] = None, "default"
     # One loading key given on the command line replaces the others from the file.
     loading = [f"loading.{k}" for k in LOADING_KEYS]
     flagged = [k for k in loading if sources[k] == "flag"]
+    if len(flagged) > 1:
+        raise ParameterError(f"give only one of "
+                             f"{' and '.join(LOADING_FLAGS[k.split('.')[1]] for k in flagged)}")
     if flagged:
         for k in loading:
             if k not in flagged:
@@ -255,120 +179,85 @@ def build_config(config_file=None, **flags) -> RunConfig:
         raise ConfigError(f"the config sets both {' and '.join(in_file)}: keep one of them")
     if values["loading.g0"] == "auto" and any(values[k] is not None for k in loading[1:]):
         values["loading.g0"] = None
-    cfg = RunConfig(values, sources)
-    validate(cfg)
-    return cfg
+    return from_values(values, sources)
 
 
-def plausibility_warnings(cfg: RunConfig) -> list[str]:
+def plausibility_warnings(cfg: RunDescription) -> list[str]:
     """Values that are valid but probably a unit slip (the CLI prints them as warnings):
     :func:`roughcli.plausibility.material_warnings` of the moduli and the hardness."""
     from .plausibility import material_warnings
 
-    return material_warnings(cfg["body1.modulus"], cfg["body2.modulus"], cfg["body1.hardness"])
+    return material_warnings(cfg.body1.modulus, cfg.body2.modulus, cfg.body1.hardness)
 
 
-def validate(cfg: RunConfig) -> None:
-    """Range checks of the physical and solver parameters, with the fix in the message."""
-    for body in ("body1", "body2"):
-        e = cfg[f"{body}.modulus"]
-        if not (math.isfinite(e) and e > 0):
-            raise ParameterError(f"{body}.modulus = {e!r} Pa is not a positive Young's modulus "
-                                 f"(give it in Pa, e.g. 210e9 for steel)")
-        nu = cfg[f"{body}.poisson"]
-        if not (-1.0 < nu < 0.5):
-            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5): give Poisson's ratio, e.g. 0.3 for steel")
-        r = cfg[f"{body}.radius"]
-        if math.isnan(r) or r <= 0:
-            raise ParameterError(f"{body}.radius = {r!r} mm must be positive (inf for a flat body)")
-    hardness = cfg["body1.hardness"]
-    if hardness is not None and not (math.isfinite(hardness) and hardness > 0):
-        raise ParameterError(f"--hardness = {hardness!r} MPa must be a positive pressure "
-                             f"(e.g. 2500 for grey cast iron); leave it out for elastic")
-    given = [k for k in LOADING_KEYS if cfg[f"loading.{k}"] is not None]
-    if len(given) > 1:
-        raise ParameterError(f"give only one of {' and '.join(LOADING_FLAGS[k] for k in given)}")
-    g0 = cfg["loading.g0"]
-    if isinstance(g0, float) and not math.isfinite(g0):
-        raise ParameterError(f"--g0 = {g0!r} mm is not finite")
-    load = cfg["loading.load"]
-    if load is not None and not (math.isfinite(load) and load >= 0):
-        raise ParameterError(f"--load = {load!r} N/mm must be a non-negative force per length")
-    mean_p = cfg["loading.mean_pressure"]
-    if mean_p is not None and not (math.isfinite(mean_p) and mean_p >= 0):
-        raise ParameterError(f"--mean-pressure = {mean_p!r} MPa must be a non-negative pressure")
-    for body in ("body1", "body2"):
-        r = cfg[f"{body}.radius_y"]
-        if math.isnan(r) or r <= 0:
-            raise ParameterError(f"{body}.radius_y = {r!r} mm must be positive (inf: flat along y)")
-    if cfg["input.decimal"] not in (None, ".", ","):
-        raise ParameterError(f"input.decimal = {cfg['input.decimal']!r} must be '.' or ','")
-    shift = cfg["body2.shift"]
-    if shift is not None and (len(shift) != 2 or not all(math.isfinite(v) for v in shift)):
-        raise ParameterError(f"--counter-shift (body2.shift) = {list(shift)!r}: give two "
-                             f"lengths X,Y in mm, e.g. 0.1,0")
-    if shift is not None and cfg["body2.surface"] is None:
-        raise ParameterError("--counter-shift (body2.shift) places the counter-face's map: "
-                             "give --counter FILE (body2.surface) too, or drop the shift")
-    from .lubrication.conductance import check_conductivities
+#: option name (the CLI's, without dashes) -> its parameter of the description
+OPTION_PARAMS = {p.name: p for p in PARAMS}
+#: messages of the rules on the options of a command (the CLI and the API say the same)
+ONE_SECTION_CHOICE = "give only one of --sections, --every and --all-sections"
+RADIUS_Y_WITHOUT_AREAL = ("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add "
+                          "--areal, or drop them")
+LOAD_WITH_AREAL = ("--load is a section load in N/mm: with --areal give --mean-pressure MPA "
+                   "(the mean pressure over the map) or --g0 MM")
 
-    check_conductivities(cfg["body1.conductivity"], cfg["body2.conductivity"])
-    budget = cfg["solver.memory_budget"]
-    if not (math.isfinite(budget) and budget > 0):
-        raise ParameterError(f"--memory-budget = {budget!r} MiB must be a positive size")
-    ref = cfg["loading.reference_length"]
-    if ref is not None and not (math.isfinite(ref) and ref > 0):
-        raise ParameterError(f"--reference-length = {ref!r} mm must be positive")
-    if cfg["loading.boundary"] not in ("free", "periodic"):
-        raise ParameterError(f"loading.boundary = {cfg['loading.boundary']!r}: use free or periodic")
-    if cfg["solver.name"] not in ("fast", "clarabel"):
-        raise ParameterError(f"solver.name = {cfg['solver.name']!r}: use fast or clarabel")
-    tol = cfg["solver.tol"]
-    if not (0 < tol < 1):
-        raise ParameterError(f"--tol = {tol!r} must lie in (0, 1)")
-    if cfg["solver.max_iter"] is not None and cfg["solver.max_iter"] < 1:
-        raise ParameterError("`max_iter` must be None or positive integer.")
-    if cfg["solver.workers"] is not None and cfg["solver.workers"] < 1:
-        raise ParameterError(f"--workers = {cfg['solver.workers']} must be at least 1")
-    if cfg["input.missing"] not in ("interpolate", "error", "drop"):
-        raise ParameterError(f"--missing {cfg['input.missing']!r}: use interpolate, error or drop")
-    if cfg["input.max_gap"] < 0:
-        raise ParameterError(f"--max-gap = {cfg['input.max_gap']} must be a number of points >= 0")
-    if cfg["input.level"] not in ("plane", "mean", "none", "rows"):
-        raise ParameterError(f"--level {cfg['input.level']!r}: use plane, mean, none or rows")
-    from .surface.form import parse_form
 
-    parse_form(cfg["input.form"])
-    if cfg["input.level"] in ("mean", "none") and cfg.sources.get("input.form") != "default":
-        raise ParameterError(f"--level {cfg['input.level']} replaces the form fit, and --form "
-                             f"{cfg['input.form']} was given too: drop one (--level rows or "
-                             "plane keep --form)")
-    if cfg["stress.depth"] is not None and not (math.isfinite(cfg["stress.depth"])
-                                                and cfg["stress.depth"] > 0):
-        raise ParameterError(f"--stress-depth = {cfg['stress.depth']!r} mm must be a positive depth")
-    if cfg["stress.points"] < 1:
-        raise ParameterError(f"--stress-points = {cfg['stress.points']} must be at least 1")
-    if not (math.isfinite(cfg["stress.friction"]) and cfg["stress.friction"] >= 0):
-        raise ParameterError(f"--friction = {cfg['stress.friction']!r} must be a Coulomb "
-                             "coefficient >= 0, e.g. 0.1")
-    for key in ("lambda_c", "lambda_s"):
-        lam = cfg[f"input.{key}"]
-        if lam is not None and not (math.isfinite(lam) and lam > 0):
-            raise ParameterError(f"--{key.replace('_', '-')} = {lam!r} mm must be a positive length")
-    lc, ls = cfg["input.lambda_c"], cfg["input.lambda_s"]
-    if lc is not None and ls is not None and not ls < lc:
-        raise ParameterError(f"--lambda-s = {ls!r} mm must be shorter than --lambda-c = {lc!r} mm")
-    if cfg["input.filter_ends"] not in ("renormalise", "discard"):
-        raise ParameterError(f"input.filter_ends = {cfg['input.filter_ends']!r}: use renormalise "
-                             "or discard")
-    sigma = cfg["input.despike"]
-    if sigma is not None and not (math.isfinite(sigma) and sigma > 0):
-        raise ParameterError(f"--despike = {sigma!r} must be a positive number of robust "
-                             "standard deviations, e.g. 5")
-    ps = cfg["input.pixel_size"]
-    if ps is not None and not (math.isfinite(ps) and ps > 0):
-        raise ParameterError(f"--pixel-size = {ps!r} mm must be a positive length")
-    if cfg["input.height_unit"] is not None:
-        from roughcli.surface.heightmap import parse_unit
+def build_from_options(config_file=None, *, command: str = "solve", areal: bool = False,
+                       **options) -> RunDescription:
+    """The run description from options named as on the CLI (``modulus1=``, ``lambda_c=``).
 
-        parse_unit(cfg["input.height_unit"], "--height-unit")
+    What ``roughcontact <command>`` does with its flags, for the library API
+    (:mod:`roughcli.api`) and the CLI alike: defaults < ``config_file`` < options (None:
+    not given). ``sections`` may be text (``"0,0.2"``), a sequence of positions in mm, or
+    ``"all"``; a section choice replaces the config's entirely. ``g0`` is a length in mm
+    or ``"auto"``. Raises :class:`~roughcli.errors.ParameterError` naming an unknown
+    option, or one that ``command`` does not take.
+    """
+    from roughcli.surface.sections import parse_positions
+
+    allowed = {p.name for p in cli_params(command)}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ParameterError(f"unknown option(s) {', '.join(map(repr, unknown))} of {command}: "
+                             f"use one of {', '.join(sorted(allowed))}")
+    options = {k: (v.value if hasattr(v, "value") and not isinstance(v, (int, float)) else v)
+               for k, v in options.items()}
+    sections = options.pop("sections", None)
+    every = options.pop("every", None)
+    all_sections = bool(options.pop("all_sections", None))
+    if isinstance(sections, str) and sections.strip() == "all":
+        sections, all_sections = None, True
+    if sum([sections is not None, every is not None, all_sections]) > 1:
+        raise ParameterError(ONE_SECTION_CHOICE)
+    if not areal and (options.get("radius_y1") is not None or options.get("radius_y2") is not None):
+        raise ParameterError(RADIUS_Y_WITHOUT_AREAL)
+    if areal and options.get("load") is not None:
+        raise ParameterError(LOAD_WITH_AREAL)
+    shift = options.get("counter_shift")
+    if isinstance(shift, str):  # --counter-shift X,Y (the description refuses a bad one)
+        try:
+            options["counter_shift"] = tuple(float(v) for v in shift.split(","))
+        except ValueError:
+            raise ParameterError(f"--counter-shift {shift!r}: give two lengths X,Y in mm, "
+                                 f"e.g. 0.1,0") from None
+    if options.get("counter") is not None:
+        options["counter"] = str(options["counter"])
+    g0 = options.get("g0")
+    if isinstance(g0, str) and g0 != "auto":
+        try:
+            options["g0"] = float(g0)
+        except ValueError:
+            raise ParameterError(f"--g0 {g0!r} is not a length in mm (or 'auto')") from None
+    flags = {OPTION_PARAMS[k].dotted.replace(".", "__"): v for k, v in options.items()}
+    positions = None
+    if sections is not None:
+        positions = (parse_positions(sections) if isinstance(sections, str)
+                     else tuple(float(v) for v in sections))
+    chosen = sections is not None or every is not None or all_sections
+    extra = {}
+    if chosen:
+        extra = dict(sections__positions=list(positions) if positions else None,
+                     sections__every=every, sections__all=all_sections or None)
+    cfg = build_config(config_file, **flags, **extra)
+    if chosen:
+        cfg = cfg.with_values(sections__positions=positions, sections__every=every,
+                              sections__all=all_sections)
+    return cfg

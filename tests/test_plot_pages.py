@@ -28,7 +28,7 @@ from roughcli.plots.areal import (
 from roughcli.plots.common import display_length
 from roughcli.plots.curves import APPROACH_LABEL, curves_figure, hidden_note
 from roughcli.plots.overview import MAX_SECTION_LINES, overview_figure
-from roughcli.runs.result_input import result_heightmap
+from roughcli.results.inputs import result_heightmap
 
 runner = CliRunner()
 
@@ -222,7 +222,7 @@ def test_areal_elastic_peak_above_a_plausible_hardness_gets_the_hint(files):
     ds = _open(files["areal"])
     pmax = float(ds.pressure.max())
     assert pmax > PLAUSIBLE_HARDNESS_MPA == 10_000.0
-    assert ds.attrs["hardness_MPa"] == "none (elastic)"
+    assert ds.attrs["hardness1_MPa"] == "none (elastic)"
     title = areal_figure(ds).axes[0].get_title(loc="left")
     assert f"\n{HARDNESS_HINT} (p max {pmax / 1e3:.3g} GPa > 10 GPa)" in title
     assert HARDNESS_HINT == "elastic: no hardness cap; see --hardness"
@@ -230,7 +230,7 @@ def test_areal_elastic_peak_above_a_plausible_hardness_gets_the_hint(files):
     low["pressure"] = ds.pressure * (0.9 * PLAUSIBLE_HARDNESS_MPA / pmax)
     assert HARDNESS_HINT not in areal_figure(low).axes[0].get_title(loc="left")
     capped = ds.copy()
-    capped.attrs["hardness_MPa"] = 12_000.0
+    capped.attrs["hardness1_MPa"] = 12_000.0
     assert HARDNESS_HINT not in areal_figure(capped).axes[0].get_title(loc="left")
 
 

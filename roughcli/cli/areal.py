@@ -28,8 +28,7 @@ from roughcli.cli._app import (
 __all__ = ["LOAD_WITH_AREAL", "solve_areal_command", "areal_batch_report", "print_areal_summary", "areal_tables",
            "areal_csv", "areal_json"]
 
-LOAD_WITH_AREAL = ("--load is a section load in N/mm: with --areal give --mean-pressure MPA "
-                   "(the mean pressure over the map) or --g0 MM")
+from roughcli.config import LOAD_WITH_AREAL  # noqa: E402  (one message: config.py)
 
 
 def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: bool,
@@ -69,7 +68,7 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
             _areal_failed(result, console, debug)
         ds = result.to_dataset()
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]), expect=out_state)
+                          compress=cfg.output.compress, expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
         stopped(exc, "during the areal solve" if done[0] == 0 else "during the sections",
                 out_path, out_state)
@@ -223,7 +222,7 @@ def areal_tables(ds, *, all_rows: bool = False, width: int | None = None):
             Col("iter.", "iterations", "{}", "", 4),
             Col("time", "solve_time", "{:.2f}", "s", 4),
             Col("status", "status_message", "{}", "", 1, text=True)]
-    hardness = a.get("hardness_MPa")
+    hardness = a.get("hardness1_MPa")
     if isinstance(hardness, numbers.Real):  # a capped run: the plastic share of the map
         title += f", H = {float(hardness):.6g} MPa"
         cols.insert(4, Col("plastic", "plastic_fraction", "{:.3%}", "%", 1))

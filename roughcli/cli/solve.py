@@ -26,61 +26,18 @@ from roughcli.cli._app import (
 )
 from roughcli.cli._options import (
     AllRowsOpt,
-    AllSectionsOpt,
     ArealOpt,
-    BoundaryOpt,
-    ChannelOpt,
-    CompressOpt,
-    Conductivity1Opt,
-    Conductivity2Opt,
     ConfigOpt,
-    CounterOpt,
-    CounterShiftOpt,
-    DatasetOpt,
     DebugOpt,
-    DecimalOpt,
-    DespikeOpt,
-    EveryOpt,
-    FilterEndsOpt,
     FormatOpt,
-    FormOpt,
-    FrictionOpt,
-    HardnessOpt,
-    HeightUnitOpt,
-    LambdaCOpt,
-    LambdaSOpt,
-    LengthUnitOpt,
-    LevelOpt,
-    LoadOpt,
-    MaxGapOpt,
-    MaxIterOpt,
-    MeanPressureOpt,
-    MemoryBudgetOpt,
-    MissingOpt,
-    Modulus1Opt,
-    Modulus2Opt,
     OutputFormat,
     OverwriteOpt,
-    PixelSizeOpt,
-    Poisson1Opt,
-    Poisson2Opt,
     QuietOpt,
-    Radius1Opt,
-    Radius2Opt,
-    RadiusY1Opt,
-    RadiusY2Opt,
-    ReferenceLengthOpt,
-    ResampleOpt,
-    SolverOpt,
-    StressDepthOpt,
-    StressOpt,
-    StressPointsOpt,
-    TolOpt,
-    build_run_config,
+    RunValues,
     parse_g0,
-    problem_flags,
     progress_callback,
     resolve_format,
+    run_options,
 )
 
 __all__ = ["solve", "summary_table", "print_summary", "SummaryFormat"]
@@ -96,60 +53,15 @@ class SummaryFormat(str, Enum):
 
 
 @app.command()
+@run_options("solve")
 def solve(
     input: Annotated[Path, typer.Argument(help="Height map or profile: HDF5, NetCDF, X3P, text matrix, line scan (see docs/formats.md).",
                                           show_default=False)],
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else 5 evenly spaced rows, the paper's choice: y = 0, 1/4, 1/2, 3/4, 1 of the map).", show_default=False)] = None,
-    all_sections: AllSectionsOpt = False,
-    every: EveryOpt = None,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF result file (default: <input stem>.contact.nc in the current folder).", show_default=False)] = None,
     overwrite: OverwriteOpt = False,
-    g0: Annotated[str | None, typer.Option(help="Initial gap g0 in mm at the reference point before loading (displacement control): positive = the bodies are apart and only peaks above it touch, negative = interference; or 'auto' = 0.2 Sq (default: auto).", show_default=False)] = None,
-    load: LoadOpt = None,
-    mean_pressure: MeanPressureOpt = None,
-    reference_length: ReferenceLengthOpt = None,
-    boundary: BoundaryOpt = None,
-    modulus1: Modulus1Opt = None,
-    poisson1: Poisson1Opt = None,
-    radius1: Radius1Opt = None,
-    modulus2: Modulus2Opt = None,
-    poisson2: Poisson2Opt = None,
-    radius2: Radius2Opt = None,
-    hardness: HardnessOpt = None,
-    radius_y1: RadiusY1Opt = None,
-    radius_y2: RadiusY2Opt = None,
     areal: ArealOpt = False,
-    memory_budget: MemoryBudgetOpt = None,
-    counter: CounterOpt = None,
-    counter_shift: CounterShiftOpt = None,
-    conductivity1: Conductivity1Opt = None,
-    conductivity2: Conductivity2Opt = None,
-    solver: SolverOpt = None,
-    tol: TolOpt = None,
-    max_iter: MaxIterOpt = None,
-    workers: Annotated[int | None, typer.Option(help="Processes for sections (default: 1 for small fast-solver jobs, else the machine's cores).", show_default=False)] = None,
-    pixel_size: PixelSizeOpt = None,
-    height_unit: HeightUnitOpt = None,
-    level: LevelOpt = None,
-    form: FormOpt = None,
-    lambda_c: LambdaCOpt = None,
-    lambda_s: LambdaSOpt = None,
-    filter_ends: FilterEndsOpt = None,
-    despike: DespikeOpt = None,
-    stress: StressOpt = None,
-    stress_depth: StressDepthOpt = None,
-    stress_points: StressPointsOpt = None,
-    friction: FrictionOpt = None,
-    dataset: DatasetOpt = None,
-    missing: MissingOpt = None,
-    max_gap: MaxGapOpt = None,
-    resample: ResampleOpt = None,
-    length_unit: LengthUnitOpt = None,
-    decimal: DecimalOpt = None,
-    channel: ChannelOpt = None,
-    fields: Annotated[bool | None, typer.Option("--fields/--no-fields", help="Also write x, height, gaps, displacement and pressure along each section (default: no).", show_default=False)] = None,
-    compress: CompressOpt = None,
+    run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: FormatOpt = OutputFormat.table,
     summary: Annotated[SummaryFormat | None, typer.Option(hidden=True, help="Old spelling of --format (none: no table).")] = None,
     json_output: Annotated[bool, typer.Option("--json", hidden=True, help="Same as --format json.")] = False,
@@ -167,34 +79,11 @@ def solve(
         summary = SummaryFormat(summary)
     else:
         summary = SummaryFormat(resolve_format(fmt, json_output).value)
-    flags = problem_flags(
-        g0=parse_g0(g0), load=load, reference_length=reference_length, boundary=boundary,
-        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
-        poisson2=poisson2, radius2=radius2, hardness=hardness, solver=solver, tol=tol, max_iter=max_iter,
-        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
-        form=form, lambda_c=lambda_c, lambda_s=lambda_s, filter_ends=filter_ends, despike=despike,
-        stress=stress, stress_depth=stress_depth, stress_points=stress_points, friction=friction,
-        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
-        length_unit=length_unit, decimal=decimal, channel=channel, fields=fields, compress=compress, mean_pressure=mean_pressure,
-        radius_y1=radius_y1, radius_y2=radius_y2, memory_budget=memory_budget,
-        counter=counter, counter_shift=counter_shift, conductivity1=conductivity1,
-        conductivity2=conductivity2)
-    if not areal and (radius_y1 is not None or radius_y2 is not None):
-        fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or drop them")
-    if areal and load is not None:
-        from roughcli.cli.areal import LOAD_WITH_AREAL
+    parse_g0(run.g0)  # a bad --g0 is a usage error, before anything is read
+    from roughcli.config import build_from_options
 
-        fail(LOAD_WITH_AREAL)
-    given = [f for f, v in (("--g0 (mm)", g0), ("--load (N/mm)", load),
-                            ("--mean-pressure (MPa)", mean_pressure)) if v is not None]
-    if len(given) > 1:
-        fail(f"give only one of {' and '.join(given)}")
-    section_flags = sum([sections is not None, every is not None, all_sections])
-    if section_flags > 1:
-        fail("give only one of --sections, --every and --all-sections")
-
-    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
-    if not areal and cfg["body1.conductivity"] is not None:
+    cfg = guarded(debug, build_from_options, config, command="solve", areal=areal, **run)
+    if not areal and cfg.body1.conductivity is not None:
         fail("the contact conductance needs the exact stiffness, which `sweep` (per section "
              "and step) and `solve --areal` compute: use one of them, or drop "
              "--conductivity1/--conductivity2 (body1/body2.conductivity)")
@@ -240,7 +129,7 @@ def solve(
             result = guarded(debug, run, input, cfg, on_section_done=callback,
                              command_line=command_line, prepared=prep)
         written = guarded(debug, write_netcdf, result.dataset, out_path, overwrite=overwrite,
-                          compress=bool(cfg["output.compress"]), expect=out_state)
+                          compress=cfg.output.compress, expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
         stopped(exc, f"after {done[0]} of {total} sections", out_path, out_state)
     wrote(written)

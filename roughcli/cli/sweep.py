@@ -26,51 +26,14 @@ from roughcli.cli._app import (
 )
 from roughcli.cli._options import (
     AllRowsOpt,
-    AllSectionsOpt,
     ArealOpt,
-    BoundaryOpt,
-    ChannelOpt,
-    CompressOpt,
-    Conductivity1Opt,
-    Conductivity2Opt,
     ConfigOpt,
-    CounterOpt,
-    CounterShiftOpt,
-    DatasetOpt,
     DebugOpt,
-    DecimalOpt,
-    DespikeOpt,
-    EveryOpt,
-    FilterEndsOpt,
-    FormOpt,
-    HardnessOpt,
-    HeightUnitOpt,
-    LambdaCOpt,
-    LambdaSOpt,
-    LengthUnitOpt,
-    LevelOpt,
-    MaxGapOpt,
-    MaxIterOpt,
-    MemoryBudgetOpt,
-    MissingOpt,
-    Modulus1Opt,
-    Modulus2Opt,
     OverwriteOpt,
-    PixelSizeOpt,
-    Poisson1Opt,
-    Poisson2Opt,
     QuietOpt,
-    Radius1Opt,
-    Radius2Opt,
-    RadiusY1Opt,
-    RadiusY2Opt,
-    ReferenceLengthOpt,
-    ResampleOpt,
-    SolverOpt,
-    TolOpt,
-    build_run_config,
-    problem_flags,
+    RunValues,
     progress_callback,
+    run_options,
 )
 
 __all__ = ["sweep", "parse_steps", "CurveFormat", "curves_table", "print_curves",
@@ -87,95 +50,29 @@ class CurveFormat(str, Enum):
 
 
 def parse_steps(text: str, option: str) -> list[float]:
-    """``--loads`` / ``--approaches``: ``A,B,C`` or a range ``START:STOP:logN`` / ``linN``.
+    """``--loads`` / ``--approaches`` (:func:`roughcli.runs.sweep.parse_steps`); raises
+    :class:`typer.BadParameter` naming the problem."""
+    from roughcli.errors import ParameterError
+    from roughcli.runs.sweep import parse_steps as parse
 
-    ``1:100:log12`` is 12 values log-spaced from 1 to 100, both included; ``lin`` is
-    evenly spaced. Raises :class:`typer.BadParameter` naming the problem.
-    """
-    text = text.strip()
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise typer.BadParameter(f"{option} {text!r}: a range is START:STOP:logN or linN")
-        start, stop, spec = parts
-        kind, count = spec[:3].lower(), spec[3:]
-        if kind not in ("log", "lin") or not count.isdigit() or int(count) < 2:
-            raise typer.BadParameter(f"{option} {text!r}: the third part is logN or linN, "
-                                     f"N >= 2 steps (e.g. 1:100:log12)")
-        a, b = _number(start, option), _number(stop, option)
-        n = int(count)
-        import numpy as np  # not at import time: `roughcontact --help` stays light
-
-        if kind == "log":
-            if not (a > 0 and b > 0):
-                raise typer.BadParameter(f"{option} {text!r}: a log range needs positive ends")
-            return [float(v) for v in np.geomspace(a, b, n)]
-        return [float(v) for v in np.linspace(a, b, n)]
-    values = [_number(v, option) for v in text.split(",") if v.strip()]
-    if not values:
-        raise typer.BadParameter(f"{option} {text!r}: give comma-separated numbers")
-    return values
-
-
-def _number(text: str, option: str) -> float:
     try:
-        v = float(text)
-    except ValueError:
-        raise typer.BadParameter(f"{option}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(v):
-        raise typer.BadParameter(f"{option}: {text.strip()!r} is not finite")
-    return v
+        return parse(text, option)
+    except ParameterError as exc:
+        raise typer.BadParameter(str(exc)) from None
 
 
 @app.command()
+@run_options("sweep")
 def sweep(
     input: Annotated[Path, typer.Argument(help="Height map or profile (as for solve).", show_default=False)],
     loads: Annotated[str | None, typer.Option(help="Loads in N/mm (load control): 1,2,5,10 or a range 1:100:log12 / 0:50:lin6 (no default: give --loads or --approaches).")] = None,
     approaches: Annotated[str | None, typer.Option(help="Initial gaps g0 in mm (displacement control; positive = apart, negative = interference), same forms as --loads; needs L < 4 l (SPEC Sec. 4; no default).")] = None,
     mean_pressures: Annotated[str | None, typer.Option(help="--areal: mean pressures in MPa (load control, force = pbar x map area), same forms as --loads (e.g. 1:100:log12; no default).")] = None,
     areal: ArealOpt = False,
-    radius_y1: RadiusY1Opt = None,
-    radius_y2: RadiusY2Opt = None,
-    memory_budget: MemoryBudgetOpt = None,
-    form: FormOpt = None,
-    counter: CounterOpt = None,
-    counter_shift: CounterShiftOpt = None,
-    conductivity1: Conductivity1Opt = None,
-    conductivity2: Conductivity2Opt = None,
-    lambda_c: LambdaCOpt = None,
-    lambda_s: LambdaSOpt = None,
-    filter_ends: FilterEndsOpt = None,
-    despike: DespikeOpt = None,
-    decimal: DecimalOpt = None,
-    channel: ChannelOpt = None,
-    sections: Annotated[str | None, typer.Option(help="y positions in mm, e.g. 0,0.2,0.4 (nearest row; default: the config's, else 5 evenly spaced rows: y = 0, 1/4, 1/2, 3/4, 1 of the map).")] = None,
-    all_sections: AllSectionsOpt = False,
-    every: EveryOpt = None,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF file (default: <input stem>.sweep.nc in the current folder).")] = None,
     overwrite: OverwriteOpt = False,
-    reference_length: ReferenceLengthOpt = None,
-    boundary: BoundaryOpt = None,
-    modulus1: Modulus1Opt = None,
-    poisson1: Poisson1Opt = None,
-    radius1: Radius1Opt = None,
-    modulus2: Modulus2Opt = None,
-    poisson2: Poisson2Opt = None,
-    radius2: Radius2Opt = None,
-    hardness: HardnessOpt = None,
-    solver: SolverOpt = None,
-    tol: TolOpt = None,
-    max_iter: MaxIterOpt = None,
-    workers: Annotated[int | None, typer.Option(help="Processes for sections (default: the machine's cores for large jobs).")] = None,
-    pixel_size: PixelSizeOpt = None,
-    height_unit: HeightUnitOpt = None,
-    level: LevelOpt = None,
-    dataset: DatasetOpt = None,
-    missing: MissingOpt = None,
-    max_gap: MaxGapOpt = None,
-    resample: ResampleOpt = None,
-    length_unit: LengthUnitOpt = None,
-    compress: CompressOpt = None,
+    run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: Annotated[CurveFormat, typer.Option("--format", "-f", help="table (stderr), csv or json (stdout) summary of the curves.")] = CurveFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any step of any section failed.")] = False,
     all_rows: AllRowsOpt = False,
@@ -183,14 +80,12 @@ def sweep(
     debug: DebugOpt = False,
 ):
     """Solve chosen sections for a sequence of loads or approaches; write the contact curves."""
+    sections, every, all_sections = run.sections, run.every, run.all_sections
     if areal and loads is not None:
         fail(LOADS_WITH_AREAL)
     if not areal and mean_pressures is not None:
         fail("--mean-pressures is the areal sweep's loading: add --areal, or give --loads "
              "(N/mm) for sections")
-    if not areal and (radius_y1 is not None or radius_y2 is not None):
-        fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or "
-             "drop them")
     if areal:
         if (mean_pressures is None) == (approaches is None):
             fail("give exactly one of --mean-pressures (MPa) and --approaches (mm) with --areal")
@@ -199,9 +94,6 @@ def sweep(
                  "(or sweep the sections without --areal)")
     elif (loads is None) == (approaches is None):
         fail("give exactly one of --loads (N/mm) and --approaches (mm)")
-    section_flags = sum([sections is not None, every is not None, all_sections])
-    if section_flags > 1:
-        fail("give only one of --sections, --every and --all-sections")
     given, option = ((mean_pressures, "--mean-pressures") if mean_pressures is not None
                      else (loads, "--loads") if loads is not None
                      else (approaches, "--approaches"))
@@ -209,19 +101,9 @@ def sweep(
         steps = parse_steps(given, option)
     except typer.BadParameter as exc:
         fail(str(exc))
-    flags = problem_flags(
-        g0=None, load=None, reference_length=reference_length, boundary=boundary,
-        modulus1=modulus1, poisson1=poisson1, radius1=radius1, modulus2=modulus2,
-        poisson2=poisson2, radius2=radius2, hardness=hardness, solver=solver, tol=tol, max_iter=max_iter,
-        workers=workers, pixel_size=pixel_size, height_unit=height_unit, level=level,
-        dataset=dataset, missing=missing, max_gap=max_gap, resample=resample,
-        length_unit=length_unit, fields=None, compress=compress, radius_y1=radius_y1,
-        radius_y2=radius_y2, memory_budget=memory_budget,
-        counter=counter, counter_shift=counter_shift, conductivity1=conductivity1,
-        conductivity2=conductivity2, form=form, lambda_c=lambda_c,
-        lambda_s=lambda_s, filter_ends=filter_ends, despike=despike, decimal=decimal,
-        channel=channel)
-    cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
+    from roughcli.config import build_from_options
+
+    cfg = guarded(debug, build_from_options, config, command="sweep", areal=areal, **run)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,
            quiet=quiet, debug=debug, all_rows=all_rows)
@@ -257,11 +139,11 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
     prep = read_input(debug, prepare, input, cfg, control, step_values)
     done = [0]
     if areal:
-        total, compress = len(step_values), bool(prep.base.config["output.compress"])
+        total, compress = len(step_values), prep.base.config.output.compress
         kwargs = ({"mean_pressures": step_values} if control == "load"
                   else {"approaches": step_values})
     else:
-        total, compress = len(prep.rows) * len(step_values), bool(prep.config["output.compress"])
+        total, compress = len(prep.rows) * len(step_values), prep.config.output.compress
         kwargs = {"loads": step_values} if control == "load" else {"approaches": step_values}
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:

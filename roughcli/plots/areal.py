@@ -185,9 +185,9 @@ def areal_figure(ds):
 
 
 def _elastic(ds) -> bool:
-    """True when the result has no hardness cap (``hardness_MPa`` is not a number)."""
+    """True when the result has no hardness cap (``hardness1_MPa`` is not a number)."""
     try:
-        return not math.isfinite(float(ds.attrs.get("hardness_MPa", "none")))
+        return not math.isfinite(float(ds.attrs.get("hardness1_MPa", "none")))
     except (TypeError, ValueError):
         return True
 

@@ -2,7 +2,7 @@
 the levelled height map with the solved sections.
 
 The height map is an argument: plots read results only, the caller reads the input
-(:func:`roughcli.runs.result_input.result_heightmap`) and passes it, or passes why it could
+(:func:`roughcli.results.inputs.result_heightmap`) and passes it, or passes why it could
 not.
 """
 
@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from roughcli.plots.common import FIELD_VARIABLES, LABELS, new_figure
-from roughcli.runs.conditioning import fit_map_form, remove_form
+from roughcli.surface.conditioning import remove_form
+from roughcli.surface.form import stored_form
 
 __all__ = ["overview_figure", "MAP_DISPLAY_PIXELS", "MAX_SECTION_LINES"]
 
@@ -25,13 +26,14 @@ MAX_SECTION_LINES = 24
 
 
 def _levelled(ds, hm) -> np.ndarray:
-    """The form-removed map [mm] (NaN where invalid): the run's levelling and form, refitted
-    to the same map by the pipeline's own functions (roughcli.runs.conditioning)."""
+    """The form-removed map [mm] (NaN where invalid): the run's levelling, and the form the
+    run removed as the result stores it (``form``, ``form_coefficients_mm``; not refitted)."""
     level = str(ds.attrs.get("levelling", "plane"))
-    kind = str(ds.attrs.get("form", "plane"))
+    stored = str(ds.attrs.get("form_coefficients_mm", "none"))
+    coefficients = () if stored == "none" else [float(c) for c in stored.split(",")]
+    form = stored_form(str(ds.attrs.get("form", "plane")), coefficients, hm.full_shape,
+                       hm.dx, hm.dy)
     valid = hm.valid_mask
-    form = fit_map_form([(hm.row_index, hm.heights, valid)], hm.full_shape, hm.dx, hm.dy,
-                        "plane" if level in ("mean", "none") else level, kind)
     z = remove_form(form, hm.row_index, hm.heights, valid, level)
     return np.where(valid, z, np.nan)
 
@@ -96,7 +98,7 @@ def overview_figure(ds, heightmap=None, *, missing_reason: str = "height map not
         contact are marked on the section lines).
     heightmap : HeightMap, optional
         The input map (the caller reads it, e.g. with
-        :func:`roughcli.runs.result_input.result_heightmap`); None: the map panel shows
+        :func:`roughcli.results.inputs.result_heightmap`); None: the map panel shows
         ``missing_reason`` instead. The map is
         drawn levelled with the reference stored in the result, block-averaged for display
         to at most :data:`MAP_DISPLAY_PIXELS` pixels a side (702 -> 234: 3 x 3 means).

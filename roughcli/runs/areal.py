@@ -42,8 +42,10 @@ from roughcli.contact.gap import reduced_radius
 from roughcli.errors import InputFormatError, ParameterError, RoughContactError
 from roughcli.io import ReadOptions, read_heightmap, reader_for
 from roughcli.results.areal import ArealResult, SectionComparison, areal_result
-from roughcli.runs.conditioning import filter_map
-from roughcli.runs.pipeline import PreparedRun, prepare, run_attrs, solve_sections
+from roughcli.results.attrs import areal_attrs as results_areal_attrs
+from roughcli.runs.pipeline import PreparedRun, prepare, solve_sections
+from roughcli.surface.conditioning import filter_map
+from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
 
 __all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "PreparedAreal", "memory_estimate",
@@ -135,18 +137,18 @@ class PreparedAreal:
 
 def _section_choice(cfg: RunConfig) -> SectionChoice | None:
     """The sections to compare, or None when neither the flags nor the config chose any."""
-    if not (cfg["sections.positions"] is not None or cfg["sections.every"] is not None
-            or cfg["sections.all"]):
+    if not (cfg.sections.positions is not None or cfg.sections.every is not None
+            or cfg.sections.all):
         return None
-    return SectionChoice(positions=cfg["sections.positions"], every=cfg["sections.every"],
-                         all=bool(cfg["sections.all"]))
+    return SectionChoice(positions=cfg.sections.positions, every=cfg.sections.every,
+                         all=bool(cfg.sections.all))
 
 
 def _check_loading(cfg: RunConfig) -> None:
-    if cfg["loading.load"] is not None:
+    if cfg.loading.load is not None:
         raise ParameterError("--load (loading.load) is a section load in N/mm: with --areal give "
                              "--mean-pressure MPA (load control) or --g0 MM")
-    if cfg["loading.boundary"] == "periodic" and cfg["loading.mean_pressure"] is None:
+    if cfg.loading.boundary == "periodic" and cfg.loading.mean_pressure is None:
         raise ParameterError("a periodic areal map has no mean mode, so g0 cannot be prescribed: "
                              "give --mean-pressure (load control) with --boundary periodic")
 
@@ -159,10 +161,10 @@ def _shape_up_front(path: Path, cfg: RunConfig):
         return None
     if not reader.partial:
         return None
-    options = ReadOptions(pixel_size=cfg["input.pixel_size"], height_unit=cfg["input.height_unit"],
-                          dataset=cfg["input.dataset"], length_unit=cfg["input.length_unit"],
-                          decimal=cfg["input.decimal"],
-                          resample=bool(cfg["input.resample"]))
+    options = ReadOptions(pixel_size=cfg.input.pixel_size, height_unit=cfg.input.height_unit,
+                          dataset=cfg.input.dataset, length_unit=cfg.input.length_unit,
+                          decimal=cfg.input.decimal,
+                          resample=bool(cfg.input.resample))
     return read_heightmap(path, options, rows=[]).full_shape
 
 
@@ -176,15 +178,18 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     InputFormatError
         A single profile, or a row that the missing-data policy would skip.
     """
-    path = Path(path)
+    source = path  # a file, or a HeightMap in memory (the library API)
+    in_memory = isinstance(path, HeightMap)
+    path = (Path(path) if not in_memory else
+            Path(path.source) if path.source is not None else Path("<in-memory height map>"))
     _check_loading(cfg)
-    boundary = cfg["loading.boundary"]
-    budget = float(cfg["solver.memory_budget"])
-    shape = _shape_up_front(path, cfg)
+    boundary = cfg.loading.boundary
+    budget = float(cfg.solver.memory_budget)
+    shape = None if in_memory else _shape_up_front(path, cfg)
     if shape is not None and len(shape) == 2:
         check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget)
-    lambda_c, lambda_s = cfg["input.lambda_c"], cfg["input.lambda_s"]
-    ends = cfg["input.filter_ends"]
+    lambda_c, lambda_s = cfg.input.lambda_c, cfg.input.lambda_s
+    ends = cfg.input.filter_ends
     if (lambda_c is not None or lambda_s is not None) and ends == "discard":
         raise ParameterError("--filter-ends discard would crop the map differently in x and y: "
                              "the areal mode uses --filter-ends renormalise (the default)")
@@ -192,7 +197,7 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     # sections' profile filter, so prepare() runs without a filter.
     every_row = cfg.with_values(sections__positions=None, sections__every=None, sections__all=True,
                                 input__lambda_c=None, input__lambda_s=None)
-    base = prepare(path, every_row, sections_memory_check=False)  # checked above
+    base = prepare(source, every_row, sections_memory_check=False)  # checked above
     hm = base.heightmap
     if hm.ny < 2:
         raise InputFormatError(f"{path.name!r} is a single profile: the areal mode needs a map "
@@ -211,9 +216,9 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
         # the compared sections solve the rows of the surface the areal mode solves
         base = replace(base, config=cfg, missing={
             k: replace(m, heights=heights[k]) for k, m in base.missing.items()})
-    radius_y = reduced_radius(cfg["body1.radius_y"], cfg["body2.radius_y"])
+    radius_y = reduced_radius(cfg.body1.radius_y, cfg.body2.radius_y)
     gap = areal_gap(hm.nx, hm.ny, hm.dx, hm.dy, heights, base.radius, radius_y)
-    mean_p = cfg["loading.mean_pressure"]
+    mean_p = cfg.loading.mean_pressure
     force = None if mean_p is None else float(mean_p) * hm.nx * hm.dx * hm.ny * hm.dy
     choice = _section_choice(cfg)
     rows = (np.zeros(0, dtype=np.int64) if choice is None
@@ -248,55 +253,8 @@ def _solve_sections(prep: PreparedAreal, workers, on_done):
 
 
 def areal_attrs(prep: PreparedAreal, command_line: str | None, solver: str) -> dict:
-    """Global attributes: the section mode's run attributes, then the areal ones."""
-    cfg = prep.base.config
-    attrs = run_attrs(prep.base, command_line)
-    for key in ("contact_set", "g0_rule", "load_N_per_mm", "reference_length_mm",
-                "reference_length_source", "solver", "solver_max_iter"):
-        attrs.pop(key, None)
-    hm = prep.base.heightmap
-    attrs.update({
-        "title": "roughcontact: areal (3D) elastic contact of a rough surface",
-        "mode": "areal",
-        "references": "Love (1929) doi:10.1098/rsta.1929.0009; Liu, Wang, Liu (2000) "
-                      "doi:10.1016/S0043-1648(00)00427-0; Polonsky & Keer (1999) "
-                      "doi:10.1016/S0043-1648(99)00113-1",
-        "control": "load" if prep.force is not None else "displacement",
-        "g0_mm": prep.g0 if prep.g0 is not None else "solved (load control)",
-        "g0_rule": (prep.base.g0_rule if prep.force is None else "solved (load control)"),
-        "mean_pressure_MPa": (prep.mean_pressure if prep.mean_pressure is not None
-                              else "n/a (displacement control)"),
-        "force_N": prep.force if prep.force is not None else "n/a (displacement control)",
-        "map_area_mm2": hm.nx * hm.dx * hm.ny * hm.dy,
-        "radius_y1_mm": str(cfg["body1.radius_y"]),
-        "radius_y2_mm": str(cfg["body2.radius_y"]),
-        "reduced_radius_x_mm": str(prep.radius_x),
-        "reduced_radius_y_mm": str(prep.radius_y),
-        "geometry": "gap = g0 + x^2/(2 Rx) + y^2/(2 Ry) - (z - z_ref), x and y from the map "
-                    "centre; the y coordinate is from the first row, as for sections",
-        "areal_solver": solver,
-        "areal_kernel": "Love's cell kernel; free: zero-padded 2nx x 2ny FFT (DC-FFT); "
-                        "periodic: symbol 4 / (E' |q|)",
-        "hardness_MPa": (cfg.get("body1.hardness") if cfg.get("body1.hardness") is not None
-                         else "none (elastic)"),
-        "solver_max_iter": cfg["solver.max_iter"] if cfg["solver.max_iter"] else "default",
-        "memory_budget_MiB": float(cfg["solver.memory_budget"]),
-        "memory_estimate_MiB": prep.memory_estimate_mib,
-        "contact_set": "nodes with p > 0 exactly (exact complementarity)",
-        "edge_load_window": 0.1,
-        "edge_load_threshold": AREAL_EDGE_THRESHOLD,
-    })
-    if prep.section_rows.size:
-        attrs.update({
-            "section_solver": cfg["solver.name"],
-            "section_loading": ("load control: each section carries mean pressure x its "
-                                "length" if prep.force is not None else
-                                "displacement control: the areal gap's rigid approach on "
-                                "the row, g0 + yc^2 / (2 Ry)"),
-            "section_reference_length_mm": prep.base.reference_length,
-            "section_reference_length_source": prep.base.reference_length_source,
-        })
-    return attrs
+    """Global attributes (:func:`roughcli.results.attrs.areal_attrs`)."""
+    return results_areal_attrs(prep, command_line, solver, edge_threshold=AREAL_EDGE_THRESHOLD)
 
 
 def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
@@ -320,8 +278,8 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     hm = prep.base.heightmap
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
-                           hardness=cfg.get("body1.hardness"),  # None until [body1] hardness exists
-                           tol=cfg["solver.tol"], max_iter=cfg["solver.max_iter"],
+                           hardness=cfg.body1.hardness,  # None until [body1] hardness exists
+                           tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
                            on_iteration=on_iteration)
     total = 1 + int(prep.section_rows.size)
     if on_step_done:
@@ -331,7 +289,7 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
         if on_step_done:
             on_step_done(1 + i, total, item)
 
-    sections = _solve_sections(prep, cfg["solver.workers"], section_done)
+    sections = _solve_sections(prep, cfg.solver.workers, section_done)
     comparison = SectionComparison.from_sections(sections) if sections else None
     x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
     y = np.arange(hm.ny) * hm.dy
