@@ -234,10 +234,12 @@ def build_from_options(config_file=None, *, command: str = "solve", areal: bool 
     shift = options.get("counter_shift")
     if isinstance(shift, str):  # --counter-shift X,Y (the description refuses a bad one)
         try:
-            options["counter_shift"] = tuple(float(v) for v in shift.split(","))
+            options["counter_shift"] = [float(v) for v in shift.split(",")]
         except ValueError:
             raise ParameterError(f"--counter-shift {shift!r}: give two lengths X,Y in mm, "
                                  f"e.g. 0.1,0") from None
+    elif shift is not None:  # the API's (X, Y)
+        options["counter_shift"] = list(shift)
     if options.get("counter") is not None:
         options["counter"] = str(options["counter"])
     g0 = options.get("g0")

@@ -202,7 +202,7 @@ class CounterBody(Body):
             except (TypeError, ValueError):
                 shift = None
             if shift is None or len(shift) != 2 or not all(math.isfinite(v) for v in shift):
-                raise ParameterError(f"--counter-shift (body2.shift) = {self.shift!r}: give two "
+                raise ParameterError(f"--counter-shift (body2.shift) = {list(self.shift)!r}: give two "
                                      f"lengths X,Y in mm, e.g. 0.1,0")
             object.__setattr__(self, "shift", shift)
             if self.surface is None:

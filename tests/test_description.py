@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import typer
 import xarray as xr
-from conftest import CONFIGS, REPO
+from conftest import CONFIGS, REPO, write_h5
 from conftest import SAMPLE_DATA as SAMPLE
 
 import roughcli
@@ -79,12 +79,17 @@ VALUES = {
     "stress_points": (20, ("stress_points", 20)), "friction": (0.1, ("friction", 0.1)),
     "fields": (True, None), "compress": (True, None),
     "radius_y1": (100.0, ("radius_y1_mm", 100.0)), "radius_y2": (200.0, ("radius_y2_mm", 200.0)),
+    "conductivity1": (50.0, ("conductivity1_W_per_m_K", 50.0)),
+    "conductivity2": (40.0, ("conductivity2_W_per_m_K", 40.0)),
 }
 #: options that need another to make sense: given together with these
 WITH = {"stress_depth": {"stress": True}, "stress_points": {"stress": True},
         "friction": {"stress": True}, "lambda_s": {}, "filter_ends": {"lambda_c": 0.25},
         "contact_modulus": {}, "radius_y1": {"areal": True}, "radius_y2": {"areal": True},
-        "modulus1": {}}
+        "modulus1": {},
+        # the conductance needs both conductivities and the exact stiffness (areal or sweep)
+        "conductivity1": {"conductivity2": 40.0, "areal": True},
+        "conductivity2": {"conductivity1": 50.0, "areal": True}}
 
 
 def _api_call(command, name, value, tmp_path):
@@ -95,6 +100,12 @@ def _api_call(command, name, value, tmp_path):
         return (path, ("solver_tol", 1e-7)), extra
     if name == "areal":
         return (True, ("mode", "areal")), extra
+    if name in ("counter", "counter_shift"):  # a measured counter-face covering the map
+        ring = np.random.default_rng(5).normal(0.0, 0.05, (6, 70))  # um
+        path = write_h5(tmp_path / "ring.h5", ring, dx=0.01)
+        if name == "counter":
+            return (path, ("counter_file", str(path))), extra
+        return ((-0.02, -0.01), ("counter_shift_mm", "-0.02, -0.01")), {"counter": path}
     return VALUES[name], extra
 
 

@@ -190,7 +190,7 @@ def print_curves(ds, fmt, console, written=None, *, all_rows: bool = False):
     console.print(curves_table(ds, rows, all_rows=all_rows, width=console.width))
     from roughcli.results.contact_laws import has_contact_laws
 
-    if has_contact_laws(ds):
+    if has_contact_laws(ds) and "file" not in ds.dims:  # (a batch: the csv has them per file)
         from roughcli.cli.contact_laws import fits_table
 
         for table in fits_table(ds, all_rows=all_rows, width=console.width):

@@ -169,12 +169,12 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     mode, which holds every row); the 2^32-point limit of the form pass still applies.
     """
     in_memory = isinstance(path, HeightMap)
-    if not in_memory and cfg.get("body2.surface") is not None:  # rough on rough (SPEC 13)
+    if cfg.body2.surface is not None:  # rough on rough (SPEC 13)
         from roughcli.surface.composite import composite_heightmap
 
-        path = composite_heightmap(path, cfg["body2.surface"], _read_options(cfg),
-                                   level=cfg["input.level"], form=cfg["input.form"],
-                                   shift=cfg.get("body2.shift"))
+        path = composite_heightmap(path, cfg.body2.surface, _read_options(cfg),
+                                   level=cfg.input.level, form=cfg.input.form,
+                                   shift=cfg.body2.shift)
         in_memory = True
     if in_memory:
         hm = path

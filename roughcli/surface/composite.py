@@ -7,7 +7,7 @@ effective modulus E' of both bodies (SPEC Secs. 1 and 13). ``--counter FILE``
 
 1. Both files are read whole by the same readers with the same read options (pixel size,
    units, channel, ...).
-2. Each map's reference form (``--level`` / ``--form``, :mod:`roughcli.runs.conditioning`)
+2. Each map's reference form (``--level`` / ``--form``, :mod:`roughcli.surface.conditioning`)
    is fitted to its own valid points and removed, so a ring's crown does not leak into the
    liner's bore form and vice versa.
 3. The counter is put on the first map's grid. Its first pixel sits at ``--counter-shift
@@ -146,7 +146,7 @@ def place_counter(heights2, valid2, dx2: float, dy2: float, shape1, dx1: float, 
 
 
 def _form_removed(hm, level: str, form: str):
-    from roughcli.runs.conditioning import fit_map_form, remove_form
+    from roughcli.surface.conditioning import fit_map_form, remove_form
 
     rows = hm.row_index
     valid = hm.valid_mask
@@ -160,8 +160,10 @@ def composite_heightmap(path, counter, options, *, level: str, form: str,
 
     Parameters
     ----------
-    path, counter : path-like
-        The first (rough) map and the counter-face's map.
+    path : path-like or HeightMap
+        The first (rough) map (a file, or a map in memory).
+    counter : path-like
+        The counter-face's map.
     options : roughcli.io.ReadOptions
         Read options of the run, used for both files.
     level, form : str
@@ -179,11 +181,15 @@ def composite_heightmap(path, counter, options, *, level: str, form: str,
     from roughcli.io.hashing import file_sha256
     from roughcli.surface.heightmap import HeightMap
 
-    path, counter = Path(path), Path(counter)
+    counter = Path(counter)
     shift = (0.0, 0.0) if shift is None else tuple(float(s) for s in shift)
     if len(shift) != 2 or not all(math.isfinite(s) for s in shift):
         raise ParameterError(f"--counter-shift {shift!r}: give two lengths X,Y in mm")
-    hm1 = read_heightmap(path, options)
+    if isinstance(path, HeightMap):  # the library API's map in memory
+        hm1, path = path, path.source
+    else:
+        path = Path(path)
+        hm1 = read_heightmap(path, options)
     hm2 = read_heightmap(counter, options)
     form1, z1, v1 = _form_removed(hm1, level, form)
     form2, z2, v2 = _form_removed(hm2, level, form)
