@@ -1,42 +1,149 @@
-"""Peak memory per node of the areal solve: the numbers behind roughcli.runs.areal's estimate.
+"""Peak memory of the areal solve, library and CLI, against ``--memory-budget``'s estimate.
 
-One map per process (ru_maxrss is a process's peak): self-affine map of bench_areal.py,
-steel, mean pressure 10 MPa, tol 1e-9. Prints the baseline after the imports and the map,
-the peak after the solve, and (peak - baseline) / nodes.
+Map: the self-affine map of bench_areal.py (0.8 mm side, steel on steel, flat), mean
+pressure 10 MPa, tol 1e-9. Every measurement runs in a fresh process (peak RSS is a
+process's high-water mark):
 
-    python benchmarks/areal_memory.py 512 free
-    python benchmarks/areal_memory.py 1024 free
-    python benchmarks/areal_memory.py 512 periodic
+* ``solve``: the library call ``solve_areal`` alone (ru_maxrss of that process; the
+  baseline after the imports and the map is printed too, and (peak - baseline) / nodes);
+* ``cli``: ``roughcontact solve MAP.h5 --areal --mean-pressure 10 [--boundary B]
+  -o OUT.nc`` on the map written as HDF5, peak RSS by ``/usr/bin/time -f %M``, beside
+  :func:`roughcli.runs.areal.memory_estimate` (the number ``--memory-budget`` is checked
+  against) and their ratio.
+
+``--code DIR`` runs another checkout's roughcli (e.g. ``/work/main``) for the previous
+commit's figures; the default is this checkout.
+
+    python benchmarks/areal_memory.py                        # 1024^2, 2048^2; free, periodic
+    python benchmarks/areal_memory.py --sizes 4096 --boundaries free
+    python benchmarks/areal_memory.py --code /work/main      # the same on main
+    python benchmarks/areal_memory.py --one 512 free         # one library solve, this process
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
 import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
 
-from bench_areal import E_PRIME, SIDE, self_affine  # noqa: E402
 
-from roughcli.contact.areal import ArealOperator  # noqa: E402
-from roughcli.solvers.areal import solve_areal  # noqa: E402
+def one(n: int, boundary: str, workers: int = 1) -> dict:
+    """The library solve in this process: peak RSS and the answer's figures."""
+    import scipy.fft
+
+    sys.path.insert(0, str(HERE))
+    from bench_areal import E_PRIME, SIDE, self_affine
+
+    from roughcli.contact.areal import ArealOperator
+    from roughcli.solvers.areal import solve_areal
+
+    z = self_affine(n)
+    gap = -z
+    del z
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t, c = time.perf_counter(), time.process_time()
+    with scipy.fft.set_workers(workers):
+        op = ArealOperator(n, n, SIDE / n, SIDE / n, E_PRIME, boundary)
+        s = solve_areal(op, gap, force=10.0 * op.area, tol=1e-9)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {"n": n, "boundary": boundary, "baseline_mib": base, "peak_mib": peak,
+            "b_per_node": (peak - base) * 2**20 / n / n, "wall_s": time.perf_counter() - t,
+            "cpu_s": time.process_time() - c, "status": s.status, "message": s.message,
+            "iterations": s.iterations, "force": s.force,
+            "max_pressure": float(s.pressure.max()),
+            "contact_fraction": float(s.contact.mean())}
+
+
+def write_map(path: Path, n: int) -> None:
+    import h5py
+
+    sys.path.insert(0, str(HERE))
+    from bench_areal import SIDE, self_affine
+
+    with h5py.File(path, "w") as f:
+        ds = f.create_dataset("heights", data=self_affine(n))
+        ds.attrs.update(dx=SIDE / n, dy=SIDE / n, length_unit="mm", height_unit="mm")
+
+
+def _env(code: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(code))
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
+    return env
+
+
+def cli(code: Path, path: Path, boundary: str, out: Path) -> dict:
+    """Peak RSS [MiB] and times of one CLI areal solve in a fresh process."""
+    cmd = ["/usr/bin/time", "-f", "%M %e %U %S", sys.executable, "-m", "roughcli", "solve",
+           str(path), "--areal", "--mean-pressure", "10", "--boundary", boundary,
+           "--memory-budget", "1000000", "-o", str(out), "--overwrite", "-q"]
+    proc = subprocess.run(cmd, env=_env(code), capture_output=True, text=True, cwd=code)
+    last = proc.stderr.strip().splitlines()[-1].split()
+    kib, wall, user, sys_ = int(last[0]), float(last[1]), float(last[2]), float(last[3])
+    return {"peak_mib": kib / 1024, "wall_s": wall, "cpu_s": user + sys_,
+            "returncode": proc.returncode}
+
+
+def estimate(code: Path, n: int, boundary: str) -> float:
+    prog = (f"from roughcli.runs.areal import memory_estimate; "
+            f"print(memory_estimate({n}, {n}, {boundary!r}))")
+    out = subprocess.run([sys.executable, "-c", prog], env=_env(code), capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout)
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    n, boundary = int(argv[0]), argv[1]
-    z = self_affine(n)
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    op = ArealOperator(n, n, SIDE / n, SIDE / n, E_PRIME, boundary)
-    t = time.perf_counter()
-    s = solve_areal(op, -z, force=10.0 * op.area, tol=1e-9)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"{n}^2 {boundary}: baseline {base:.0f} MiB, peak {peak:.0f} MiB, "
-          f"{(peak - base) * 2**20 / n / n:.0f} B per node, {time.perf_counter() - t:.1f} s, "
-          f"{s.message}")
-    return 0
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048])
+    ap.add_argument("--boundaries", nargs="+", default=["free", "periodic"])
+    ap.add_argument("--code", type=Path, default=REPO, help="checkout whose roughcli runs")
+    ap.add_argument("--no-cli", action="store_true", help="library solves only")
+    ap.add_argument("--workers", type=int, default=1, help="scipy.fft threads (library)")
+    ap.add_argument("--one", nargs=2, metavar=("N", "BOUNDARY"),
+                    help="one library solve in this process, printed as JSON")
+    args = ap.parse_args(argv)
+    if args.one:
+        print(json.dumps(one(int(args.one[0]), args.one[1], args.workers)))
+        return 0
+    code = args.code.resolve()
+    print(f"# roughcli from {code}; load average {os.getloadavg()[0]:.1f}")
+    print(f"{'map':>6} {'boundary':>8} | {'solve peak':>10} {'B/node':>6} {'CPU [s]':>7} "
+          f"{'steps':>5} | {'CLI peak':>8} {'estimate':>8} {'est/meas':>8} {'CPU [s]':>7}"
+          f"  status")
+    ok = True
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.sizes:
+            path = Path(tmp) / f"map{n}.h5"
+            if not args.no_cli:
+                write_map(path, n)
+            for boundary in args.boundaries:
+                proc = subprocess.run([sys.executable, __file__, "--one", str(n), boundary,
+                                       "--workers", str(args.workers)], env=_env(code),
+                                      capture_output=True, text=True)
+                if proc.returncode:
+                    print(proc.stderr)
+                    return 1
+                lib = json.loads(proc.stdout.strip().splitlines()[-1])
+                line = (f"{n:>5}^2 {boundary:>8} | {lib['peak_mib']:>7.0f} MiB "
+                        f"{lib['b_per_node']:>6.0f} {lib['cpu_s']:>7.1f} "
+                        f"{lib['iterations']:>5} |")
+                if not args.no_cli:
+                    c = cli(code, path, boundary, Path(tmp) / "out.nc")
+                    est = estimate(code, n, boundary)
+                    line += (f" {c['peak_mib']:>4.0f} MiB {est:>4.0f} MiB "
+                             f"{est / c['peak_mib']:>8.2f} {c['cpu_s']:>7.1f}")
+                    ok &= c["returncode"] == 0
+                print(f"{line}  {lib['message'] or 'converged'}", flush=True)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -77,9 +77,9 @@ def _count_products():
                                 ArealOperator.add_columns)
 
     def counted(method):
-        def wrapper(self, *args):
+        def wrapper(self, *args, **kwargs):
             COUNTS["products"] += self.size / COUNTS["size"]
-            return method(self, *args)
+            return method(self, *args, **kwargs)
         return wrapper
 
     def counted_columns(self, u, index, weights):

@@ -407,3 +407,39 @@ def test_capped_load_control_equals_displacement_control_at_its_g0(n, hardness):
     assert np.array_equal(load.contact, disp.contact)
     assert np.array_equal(load.plastic, disp.plastic)
     assert np.max(np.abs(load.pressure - disp.pressure)) <= 1e-6 * hardness
+
+
+@pytest.mark.parametrize("hardness", [None, 1500.0])
+@pytest.mark.parametrize("control", ["load", "displacement"])
+def test_max_iter_bounds_the_whole_solve(control, hardness, monkeypatch):
+    # max_iter counts every stage's iterations (Polonsky-Keer steps, the polish's set
+    # updates and CG steps), each at most two FFT products on the map (the step's K t
+    # and a fresh K p): a limit of 3 gives NOT_CONVERGED (3) with at most 3 iterations
+    # and a bounded number of products, with and without a cap; a generous limit
+    # converges on the same problem
+    from roughcli.solvers._common import NOT_CONVERGED
+
+    n = 64
+    side = 0.8
+    op = ArealOperator(n, n, side / n, side / n, E_PRIME)
+    gap = -_rolled_off_map(n, 5)
+    kw = dict(force=100.0 * op.area) if control == "load" else dict(g0=-0.6 * float(gap.std()))
+    products = []
+    real = ArealOperator.matvec
+
+    def counting(self, *args, **kwargs):
+        products.append(self.size)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(ArealOperator, "matvec", counting)
+    free = solve_areal(op, gap, hardness=hardness, **kw)
+    assert free.success, free.message
+    assert free.iterations > 6  # the limit below cuts the solve short
+    products.clear()
+    short = solve_areal(op, gap, hardness=hardness, max_iter=3, **kw)
+    assert short.status == NOT_CONVERGED
+    assert short.iterations <= 3
+    assert "max_iter = 3 was reached" in short.message
+    # 2 per iteration, the start's product, the last fresh test, the post-check, and
+    # under a cap the all-plastic bound of the load search
+    assert len(products) <= 2 * 3 + 4

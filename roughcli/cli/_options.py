@@ -102,7 +102,7 @@ Poisson2Opt = Annotated[float | None, typer.Option(help="Poisson's ratio of the 
 Radius2Opt = Annotated[float | None, typer.Option(help="Radius of the counter-body in mm (default: inf, flat).", show_default=False)]
 SolverOpt = Annotated[SolverChoice | None, typer.Option(help="fast (an exact active-set method) or clarabel (the paper's QP) (default: fast).", show_default=False)]
 TolOpt = Annotated[float | None, typer.Option(help="Gap and penetration tolerance (dimensionless), relative to the largest initial interference (default: 1e-9).", show_default=False)]
-MaxIterOpt = Annotated[int | None, typer.Option(help="Iteration limit per section: fast counts contact-set updates (default 100), clarabel interior-point iterations (default 200).", show_default=False)]
+MaxIterOpt = Annotated[int | None, typer.Option(help="Iteration limit per section: fast counts contact-set updates (default 100), clarabel interior-point iterations (default 200); with --areal, of the whole map solve: Polonsky-Keer steps plus the polish's set updates and CG steps, each about one FFT product (default 2000).", show_default=False)]
 PixelSizeOpt = Annotated[float | None, typer.Option(help="Grid spacing in mm, where the file does not say (default: read from the file).", show_default=False)]
 HeightUnitOpt = Annotated[str | None, typer.Option(help="Unit of the heights (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
 LevelOpt = Annotated[LevelChoice | None, typer.Option(help="plane (default: remove --form), rows (each row's mean, then --form), mean or none (instead of --form).", show_default=False)]

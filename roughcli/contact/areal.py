@@ -125,6 +125,41 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
+#: Bytes of complex scratch per FFT block of :meth:`ArealOperator.matvec` (the padded
+#: transform is done a block of columns or rows at a time, never on the whole padded grid).
+FFT_BLOCK_BYTES = 2 * 2**20
+
+
+def _even_spectrum_half(kernel: np.ndarray, my: int, mx: int) -> np.ndarray:
+    """Real spectrum of the circulant that embeds an even lag kernel, rows 0..my//2 only.
+
+    The circulant holds ``kernel`` at lags 0..n-1 and its mirror at -(n-1)..-1 in both
+    directions, zeros between; it is even in both lags, so its DFT is real and even in
+    both frequencies: the (my//2 + 1) x (mx//2 + 1) quarter holds all of it. Built by
+    blocks (rows, then columns), never as the (my, mx) circulant.
+    """
+    ny, nx = kernel.shape
+    half_x = np.empty((ny, mx // 2 + 1))
+    rows = max(1, FFT_BLOCK_BYTES // (16 * mx))
+    ext = np.zeros((rows, mx))
+    for r0 in range(0, ny, rows):
+        r1 = min(ny, r0 + rows)
+        e = ext[: r1 - r0]
+        e[:, :nx] = kernel[r0:r1]
+        e[:, mx - nx + 1:] = kernel[r0:r1, :0:-1]
+        half_x[r0:r1] = scipy.fft.rfft(e, axis=1).real
+    out = np.empty((my // 2 + 1, mx // 2 + 1))
+    cols = max(1, FFT_BLOCK_BYTES // (16 * my))
+    ext = np.zeros((my, cols))
+    for c0 in range(0, mx // 2 + 1, cols):
+        c1 = min(mx // 2 + 1, c0 + cols)
+        e = ext[:, : c1 - c0]
+        e[:ny] = half_x[:, c0:c1]
+        e[my - ny + 1:] = half_x[:0:-1, c0:c1]
+        out[:, c0:c1] = scipy.fft.rfft(e, axis=0).real
+    return out
+
+
 class ArealOperator:
     """K of an nx x ny map as a linear operator: FFT products, never a dense matrix.
 
@@ -144,14 +179,18 @@ class ArealOperator:
 
     Notes
     -----
-    Instances are immutable once built. Memory: the spectrum, (Ny, Nx/2 + 1) doubles
-    with (Ny, Nx) the padded size (free) or (ny, nx // 2 + 1) (periodic); one product
-    allocates one complex (Ny, Nx/2 + 1) array and one real (ny, Nx) array;
-    :meth:`add_columns` caches the mirrored kernel (4 nx ny doubles) on its first call.
+    Instances are immutable once built. Memory, all float64 (the products are exact to
+    double round-off): the lag kernel, nx ny doubles; the spectrum, real and even in both
+    frequencies (K is even in both lags), kept as its quarter, (Ny/2 + 1) x (Nx/2 + 1)
+    doubles with (Ny, Nx) the padded size (free; about nx ny doubles) or
+    (ny, nx // 2 + 1) doubles (periodic). One free product holds one complex
+    (ny, Nx/2 + 1) array (16 B per node) and scratch blocks of :data:`FFT_BLOCK_BYTES`;
+    a periodic one a complex (ny, nx/2 + 1) array. :meth:`add_columns` works from the
+    lag kernel itself (no mirrored copy).
     """
 
     __slots__ = ("nx", "ny", "dx", "dy", "contact_modulus", "boundary", "_shape_fft",
-                 "_spectrum", "_kernel", "_precond", "_mirror", "_frozen")
+                 "_spectrum", "_kernel", "_precond", "_frozen")
 
     def __init__(self, nx: int, ny: int, dx: float, dy: float, contact_modulus: float,
                  boundary: str = "free"):
@@ -170,16 +209,7 @@ class ArealOperator:
             my = scipy.fft.next_fast_len(2 * self.ny - 1, real=False)
             self._kernel = _lag_kernel(self.nx, self.ny, self.dx, self.dy,
                                        self.contact_modulus)
-            # Circulant that embeds K: lags 0..n-1 first, -(n-1)..-1 at the end, zeros
-            # between (K is even in both lags, so its spectrum is real).
-            circ = np.zeros((my, mx))
-            k = self._kernel
-            circ[: self.ny, : self.nx] = k
-            circ[: self.ny, mx - self.nx + 1:] = k[:, :0:-1]
-            circ[my - self.ny + 1:, : self.nx] = k[:0:-1, :]
-            circ[my - self.ny + 1:, mx - self.nx + 1:] = k[:0:-1, :0:-1]
-            self._spectrum = np.ascontiguousarray(scipy.fft.rfft2(circ).real)
-            del circ
+            self._spectrum = _even_spectrum_half(self._kernel, my, mx)
             self._shape_fft = (my, mx)
         else:
             qx = 2 * math.pi * scipy.fft.rfftfreq(self.nx, d=self.dx)
@@ -191,7 +221,6 @@ class ArealOperator:
             self._kernel = scipy.fft.irfft2(sym, s=(self.ny, self.nx))
             self._shape_fft = (self.ny, self.nx)
         self._precond = None
-        self._mirror = None
         self._frozen = True
 
     def __setattr__(self, name, value):
@@ -240,28 +269,62 @@ class ArealOperator:
         """Shape of the (padded) FFT grid."""
         return self._shape_fft
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the operator's arrays (kernel, spectrum, preconditioner)."""
+        held = self._kernel.nbytes + self._spectrum.nbytes
+        return held + (self._precond.nbytes if self._precond is not None else 0)
+
     # ------------------------------------------------------------------ products
-    def matvec(self, pressure: np.ndarray) -> np.ndarray:
+    def matvec(self, pressure: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Displacement u = K p [mm] for pressures p [MPa] of shape (ny, nx).
 
-        Free boundary: the zero padding is exploited, rows are transformed in x first
-        (ny of them, not Ny) and only ny rows are transformed back in x. The FFTs use
-        scipy.fft's default worker count: one thread unless the caller sets more with
-        ``scipy.fft.set_workers``.
+        Free boundary: the rows are transformed in x (zero-padded to Nx, a block of rows
+        at a time), then the columns in y a block at a time (padded to Ny, multiplied by
+        the spectrum, transformed back, the first ny rows kept), then the rows back: the
+        padded grid never exists whole, one complex (ny, Nx/2 + 1) array does. ``out``
+        (float64, C-contiguous, shape (ny, nx), not ``pressure``) receives u when given.
+        The FFTs use scipy.fft's default worker count: one thread unless the caller sets
+        more with ``scipy.fft.set_workers``.
         """
         p = np.asarray(pressure, dtype=float)
         if p.shape != self.shape:
             raise ParameterError(f"`pressure` must have shape {self.shape}, got {p.shape}")
-        my, mx = self._shape_fft
+        if out is None:
+            out = np.empty(self.shape)
+        ny, nx = self.shape
         if self.boundary == "periodic":
             spec = scipy.fft.rfft2(p)
             spec *= self._spectrum
-            return scipy.fft.irfft2(spec, s=(self.ny, self.nx))
-        spec = scipy.fft.rfft(p, n=mx, axis=1)           # (ny, mx/2+1)
-        spec = scipy.fft.fft(spec, n=my, axis=0, overwrite_x=True)
-        spec *= self._spectrum
-        spec = scipy.fft.ifft(spec, axis=0, overwrite_x=True)[: self.ny]
-        return scipy.fft.irfft(spec, n=mx, axis=1)[:, : self.nx]
+            out[...] = scipy.fft.irfft2(spec, s=(ny, nx), overwrite_x=True)
+            return out
+        my, mx = self._shape_fft
+        nxh = mx // 2 + 1
+        half = self._spectrum
+        h = my // 2 + 1
+        spec = np.empty((ny, nxh), dtype=complex)
+        rows = max(1, FFT_BLOCK_BYTES // (16 * mx))
+        pad = np.zeros((rows, mx))
+        for r0 in range(0, ny, rows):  # x transforms of the zero-padded rows
+            r1 = min(ny, r0 + rows)
+            pad[: r1 - r0, :nx] = p[r0:r1]
+            spec[r0:r1] = scipy.fft.rfft(pad[: r1 - r0], axis=1)
+        cols = max(1, FFT_BLOCK_BYTES // (16 * my))
+        col = np.zeros((my, cols), dtype=complex)
+        for c0 in range(0, nxh, cols):  # y transforms, spectrum, back, a column block each
+            c1 = min(nxh, c0 + cols)
+            b = col[:, : c1 - c0]
+            b[:ny] = spec[:, c0:c1]
+            b[ny:] = 0.0
+            t = scipy.fft.fft(b, axis=0, overwrite_x=True)
+            t[:h] *= half[:, c0:c1]
+            t[h:] *= half[my - h: 0: -1, c0:c1]
+            t = scipy.fft.ifft(t, axis=0, overwrite_x=True)
+            spec[:, c0:c1] = t[:ny]
+        for r0 in range(0, ny, rows):  # x transforms back, the first nx columns kept
+            r1 = min(ny, r0 + rows)
+            out[r0:r1] = scipy.fft.irfft(spec[r0:r1], n=mx, axis=1)[:, :nx]
+        return out
 
     def block(self, index: np.ndarray) -> np.ndarray:
         """K restricted to the nodes ``index`` (rows and columns), dense (m, m) [mm/MPa].
@@ -295,9 +358,10 @@ class ArealOperator:
     def add_columns(self, u: np.ndarray, index: np.ndarray, weights: np.ndarray) -> None:
         """u += sum_j weights_j K(:, index_j), in place, from the lag kernel (no FFT).
 
-        Costs O(nx ny) per column (one slice of the kernel mirrored to all lags, built
-        on the first call: 4 nx ny doubles), so it beats a full FFT product only for a
-        few dozen columns (the solvers use it after a step that changed a few nodes).
+        Costs O(nx ny) per column (the kernel read in up to four mirrored quadrants, or
+        shifted for a periodic map), so it beats a full FFT product only for a few dozen
+        columns (the solvers use it after a step that changed a few nodes). Scratch: a
+        block of at most :data:`FFT_BLOCK_BYTES`.
 
         Parameters
         ----------
@@ -309,27 +373,30 @@ class ArealOperator:
             Pressure added at those nodes.
         """
         ny, nx = self.ny, self.nx
-        if self._mirror is None:
-            # K(:, j) as one slice: the kernel mirrored to all lags (free,
-            # (2 ny - 1) x (2 nx - 1)) or tiled 2 x 2 (periodic); 4 nx ny doubles, built once
-            k = self._kernel
-            if self.boundary == "free":
-                full = np.empty((2 * ny - 1, 2 * nx - 1))
-                full[ny - 1:, nx - 1:] = k
-                full[:ny, nx - 1:] = k[::-1]
-                full[ny - 1:, :nx] = k[:, ::-1]
-                full[:ny, :nx] = k[::-1, ::-1]
-            else:
-                full = np.tile(k, (2, 2))
-            object.__setattr__(self, "_mirror", full)
-        full = self._mirror
-        off_y, off_x = (ny - 1, nx - 1) if self.boundary == "free" else (ny, nx)
-        buf = np.empty((ny, nx))
+        k = self._kernel
+        buf = np.empty(min(ny * nx, max(nx, FFT_BLOCK_BYTES // 8)))
         for j, w in zip(np.asarray(index).tolist(), np.asarray(weights, dtype=float).tolist()):
             jy, jx = divmod(j, nx)
-            np.multiply(full[off_y - jy: off_y - jy + ny, off_x - jx: off_x - jx + nx], w,
-                        out=buf)
-            u += buf
+            if self.boundary == "free":
+                # u[iy, ix] += w k[|iy - jy|, |ix - jx|]: rows/columns at and after j read
+                # the kernel forwards, those before it backwards
+                parts = [(slice(jy, ny), k[: ny - jy]), (slice(0, jy), k[jy:0:-1])]
+                cols = [(slice(jx, nx), slice(0, nx - jx)), (slice(0, jx), slice(jx, 0, -1))]
+            else:
+                # u[iy, ix] += w k[(iy - jy) mod ny, (ix - jx) mod nx]
+                parts = [(slice(jy, ny), k[: ny - jy]), (slice(0, jy), k[ny - jy:])]
+                cols = [(slice(jx, nx), slice(0, nx - jx)), (slice(0, jx), slice(nx - jx, nx))]
+            for rs, kr in parts:
+                for cs, kc in cols:
+                    src = kr[:, kc]
+                    if src.size == 0:
+                        continue
+                    step = max(1, buf.size // src.shape[1])
+                    for a in range(0, src.shape[0], step):
+                        blk = src[a: a + step]
+                        tmp = buf[: blk.size].reshape(blk.shape)
+                        np.multiply(blk, w, out=tmp)
+                        u[rs][a: a + step, cs] += tmp
 
     def preconditioner(self, residual: np.ndarray) -> np.ndarray:
         """Apply the inverse symbol (E'/4)(2/h)|sin(q h/2)|, ~E'|q|/4 [MPa/mm], periodically
@@ -348,7 +415,7 @@ class ArealOperator:
             object.__setattr__(self, "_precond", w)
         spec = scipy.fft.rfft2(r)
         spec *= self._precond
-        return scipy.fft.irfft2(spec, s=self.shape)
+        return scipy.fft.irfft2(spec, s=self.shape, overwrite_x=True)
 
     def dense(self) -> np.ndarray:
         """The dense (nx ny) x (nx ny) matrix [mm/MPa], row-major node order (iy, ix).

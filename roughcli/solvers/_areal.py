@@ -9,61 +9,46 @@ The problem (SPEC Sec. 9, 10) is the bounded linear complementarity problem on t
 (cell_area * sum(p) = F given, g0 unknown). K is applied by FFT only
 (:class:`~roughcli.contact.areal.ArealOperator`), never as a matrix.
 
-Algorithm
----------
-*Stage 1, Polonsky-Keer constrained conjugate gradients* (Polonsky & Keer 1999, the method
-of Tamaas and ContactMechanics). CG on the nodes that carry a free pressure (0 < p < H);
-each step projects p onto [0, H], lets penetrating nodes in (and plastic nodes with an
-opening gap out) by a steepest-descent step, restarting the conjugacy when the set
-changes. Under load control the gap is measured from its mean on the free set (that
-mean is -g0) and p is rescaled to the force after each step. The step works on the
-index set of the loaded nodes (a fraction of a percent to a few percent of the map) and
-costs one FFT product (K t) plus a few passes over the map; three accelerations, none of
-which changes what is accepted:
+Stages
+------
+1. *Polonsky-Keer constrained conjugate gradients* (Polonsky & Keer 1999), one
+   :class:`_PolonskyKeerRun`: CG on the free nodes (0 < p < H), projection onto [0, H],
+   violating nodes let in by a steepest-descent step, conjugacy restarted when a set
+   changes; under load control g0 is the mean gap on the free set and p is rescaled to
+   the force. Accelerations that never change what is accepted: sparse displacement
+   updates by kernel columns, a coarse-to-fine start (the 2h grid, recursively), a face
+   Newton step by Cholesky of K_FF once the sets settle. Under load control with a cap,
+   the approach g0 is searched by secant / regula falsi over displacement-controlled
+   solves (:meth:`ArealBackend._load_by_approach`).
+2. *Primal-dual active-set polish* (Hintermueller, Ito & Kunisch 2002), only when stage
+   1 did not meet the tolerance and iterations are left: free pressures by PCG with K_FF
+   applied by FFT and masking, preconditioned by E'|q|/4; load control by projected PCG.
 
-- *Sparse displacement update.* After the step p_new = p - tau t + c, where the
-  correction c is nonzero only on the clipped and entering nodes; u = K p is updated as
-  u - tau K t + sum_j c_j K(:, j), the columns taken from the lag kernel
-  (:meth:`~roughcli.contact.areal.ArealOperator.add_columns`, O(N) each), while at most
-  ``_SPARSE_MAX`` nodes changed (one column costs about 1/40 of a product, measured at
-  702^2), else by a fresh FFT product.
-- *Coarse-to-fine start.* A cold solve on a map of at least 2 x ``_COARSE_MIN`` nodes a
-  side starts from the answer on the 2h grid (every second node, Love's kernel rebuilt
-  for 2 dx x 2 dy, the same g0 or mean pressure; recursive), spread over the 2 x 2 cells.
-- *Face Newton step.* Once a step changed no set and the free set has at most
-  ``_DENSE_MAX`` nodes, the minimiser on the current face is computed directly:
-  K_FF d = -e_F (with the force equation under load control) by Cholesky of the dense
-  K_FF gathered from the kernel (:meth:`~roughcli.contact.areal.ArealOperator.block`),
-  stepped as far as the bounds allow. This replaces the CG tail on a settled set (22 of
-  the 36 steps at 702^2, 10 MPa).
+The iteration limit ``max_iter`` bounds the whole solve on the map: it counts
+Polonsky-Keer steps (over every inner solve of the load search under a cap) plus the
+polish's set updates and conjugate-gradient steps, each about one FFT product on the
+map; stage 1 hands over to the polish after ``_STALL`` steps without progress; the
+coarse-grid starts run under the same limit on their own (4x smaller) grids. When it is
+spent the answer is returned as not converged, with its message.
 
-The displacement is recomputed by FFT at least every ``_REFRESH`` steps and before every
-acceptance test, so drift of the updates never reaches the answer.
-
-*Stage 2, primal-dual active set polish* (Hintermueller, Ito & Kunisch 2002), only when
-stage 1 did not meet the tolerance within its budget (a set that flickers on marginal
-nodes): three sets zero / free / plastic from p - e / K_ii, the free pressures solved
-from K_FF p_F = -(g0 + gap + K p_P)_F by conjugate gradients with K_FF applied by FFT and
-masking, preconditioned by the inverse symbol E'|q|/4 (Steinbach & Wendland 1998); load
-control keeps the force equation exactly by projected PCG (Gould, Hribar & Nocedal
-2001) with g0 its multiplier.
-
-Exactness and honesty: p = 0 exactly off the contact set (projection, not a threshold),
-p = H exactly on plastic nodes, and the answer is claimed converged only when a gap
-computed afresh by FFT meets |e| <= tol * scale on free nodes, e >= -tol * scale on
-zero nodes and e <= tol * scale on plastic ones (scale: the largest initial
-interference, as in :func:`._common.interference_scale`). Otherwise ``converged=False``
-with a message naming what was not met. A breakdown of CG (a non-positive curvature
-d^T K d, which K positive definite excludes up to round-off) raises
+Exactness: p = 0 exactly off the contact set, p = H exactly on plastic nodes; converged
+only when a gap computed afresh by FFT meets |e| <= tol * scale on free nodes,
+e >= -tol * scale on zero nodes and e <= tol * scale on plastic ones (scale: the largest
+initial interference). A breakdown of CG (d'Kd <= 0) raises
 :class:`~roughcli.errors.SolverError`.
+
+Memory: the map-sized float64 arrays of stage 1 are p, w = K p + gap, the search
+direction t and K t (4 x 8 B per node), beside the operator's kernel and spectrum
+(16 B per node) and one product's complex scratch (16 B per node); no other full-size
+temporaries. Measurements, what was tried and the history: docs/solver.md, "Areal
+solver".
 
 References
 ----------
-Polonsky, I. A., Keer, L. M. (1999). A numerical method for solving rough contact
-problems based on the multi-level multi-summation and conjugate gradient techniques.
-Wear 231(2), 206-219. doi:10.1016/S0043-1648(99)00113-1
-Hintermueller, M., Ito, K., Kunisch, K. (2002). The primal-dual active set strategy as a
-semismooth Newton method. SIAM J. Optim. 13(3), 865-888. doi:10.1137/S1052623401383558
+Polonsky, I. A., Keer, L. M. (1999). Wear 231(2), 206-219.
+doi:10.1016/S0043-1648(99)00113-1
+Hintermueller, M., Ito, K., Kunisch, K. (2002). SIAM J. Optim. 13(3), 865-888.
+doi:10.1137/S1052623401383558
 Gould, N. I. M., Hribar, M. E., Nocedal, J. (2001). SIAM J. Sci. Comput. 23(4),
 1376-1395. doi:10.1137/S1064827598345667
 Steinbach, O., Wendland, W. L. (1998). Adv. Comput. Math. 9, 191-216.
@@ -73,6 +58,7 @@ doi:10.1023/A:1018937506719
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -81,10 +67,10 @@ from ..contact.areal import ArealOperator
 from ..errors import ParameterError, SolverError
 from ._common import BackendResult, pcg
 
-__all__ = ["ArealBackend"]
+__all__ = ["ArealBackend", "StageResult"]
 
-_DEFAULT_MAX_ITER = 2000  # Polonsky-Keer steps
-_PDAS_MAX = 50  # set updates of the polish
+_DEFAULT_MAX_ITER = 2000  # iterations of the whole solve on the map (see the docstring)
+_PDAS_MAX = 50  # set updates of the polish; solves of the load search under a cap
 _REFRESH = 50  # recompute K p by FFT at least every this many steps
 _COARSE_MIN = 128  # coarse-to-fine start on maps with at least twice this many nodes a side
 _COARSE_TOL = 1e-5  # relative gap tolerance of the coarse solves (a start only)
@@ -92,12 +78,36 @@ _DENSE_MAX = 5000  # face Newton step by Cholesky of K_FF for free sets up to th
 _DENSE_COST = 3000.0  # ... and m^3 <= this x N log2 N (Cholesky vs ~20 products, measured)
 _SPARSE_MAX = 40  # at most this many column updates instead of one FFT product (measured)
 _INNER_TOL = 1e-5  # loosest gap tolerance of the inner solves of load control under a cap
+_STALL = 100  # stage 1 hands over to the polish after this many steps in which the fresh
+#               residual did not fall below 0.9 x its best (a set flickering on marginal nodes)
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """What one stage of the areal solve hands back.
+
+    pressure : ndarray, shape (ny, nx) [MPa]
+    g0 : float [mm]            the approach used (given, or solved under load control)
+    converged : bool           met the acceptance test on a fresh gap
+    iterations : int           iterations of this stage on this grid (see ``max_iter``)
+    message : str              what was not met, "" when converged
+    """
+
+    pressure: np.ndarray
+    g0: float
+    converged: bool
+    iterations: int
+    message: str = ""
 
 
 def _scale(g: np.ndarray) -> float:
     """Largest interference max(-g) [mm], or the spread of g when nothing touches."""
     depth = float(np.max(-g))
     return depth if depth > 0 else max(float(np.max(g) - np.min(g)), np.finfo(float).tiny)
+
+
+def _spent(max_iter: int) -> str:
+    return f"the iteration limit max_iter = {max_iter} was reached"
 
 
 class ArealBackend:
@@ -111,8 +121,9 @@ class ArealBackend:
         Largest |gap| on free contact nodes, penetration elsewhere and opening gap on
         plastic nodes, relative to the interference scale.
     max_iter : int or None
-        Limit on Polonsky-Keer steps (None: 2000); the polish has its own limit of 50
-        set updates.
+        Limit on the iterations of the whole solve on the map (None: 2000): Polonsky-Keer
+        steps plus the polish's set updates and conjugate-gradient steps (see the module
+        docstring).
     """
 
     name = "areal"
@@ -125,6 +136,7 @@ class ArealBackend:
         self.dense_max = _DENSE_MAX
         self.slope = None  # d(sum p)/d g0 of the last capped load-controlled solve
         self._factor = None  # (free set, Cholesky of K_FF) of the last face Newton step
+        self.left = self.max_iter  # iterations left to the solve in progress
 
     # ------------------------------------------------------------------ public
     def solve(self, gap: np.ndarray, *, g0: float | None, force: float | None,
@@ -134,11 +146,13 @@ class ArealBackend:
 
         ``initial_pressure`` [MPa] (e.g. the previous step of a sweep) seeds Polonsky-Keer
         instead of the coarse-to-fine start; it changes the steps taken, never the
-        acceptance test, so the answer is the same to the tolerance.
+        acceptance test, so the answer is the same to the tolerance. ``iterations`` of
+        the result counts what ``max_iter`` bounds, so it never exceeds it.
         """
         op = self.operator
         gap = np.asarray(gap, dtype=float)
         h = math.inf if hardness is None else float(hardness)
+        self.left = self.max_iter
         if force is None:
             if op.boundary == "periodic":
                 raise ParameterError(
@@ -162,84 +176,106 @@ class ArealBackend:
         if target is not None and math.isfinite(h):
             # Load control under a cap: the elastic answer gives the start, the bounded
             # active-set method (which keeps the force equation exactly) the answer.
-            return self._load_by_approach(gap, target, h, start)
-        else:
-            p, g0_out, ok, steps, msg = self._polonsky_keer(gap, g0, target, h, start)
-            if ok:
-                return BackendResult(p, g0_out, True, steps, "")
-        p, g0_out, ok, updates, msg2 = self._pdas(gap, g0 if target is None else g0_out,
-                                                  target, h, p)
-        message = "" if ok else f"{msg}; active-set polish: {msg2}"
-        return BackendResult(p, g0_out, ok, steps + updates, message)
+            res = self._load_by_approach(gap, target, h, start)
+            return BackendResult(res.pressure, res.g0, res.converged, self.used,
+                                 res.message)
+        first = self._polonsky_keer(gap, g0, target, h, start)
+        if first.converged:
+            return BackendResult(first.pressure, first.g0, True, self.used, "")
+        if self.left <= 0:
+            return BackendResult(first.pressure, first.g0, False, self.used, first.message)
+        polish = self._pdas(gap, g0 if target is None else first.g0, target, h,
+                            first.pressure)
+        message = "" if polish.converged else (
+            f"{first.message}; active-set polish: {polish.message}")
+        return BackendResult(polish.pressure, polish.g0, polish.converged, self.used, message)
+
+    @property
+    def used(self) -> int:
+        """Iterations the solve in progress has used (at most ``max_iter``)."""
+        return self.max_iter - self.left
 
     # ------------------------------------------------------------------ checks
-    def _residuals(self, p, e, h):
-        """(free |e|, penetration of zero nodes, opening of plastic nodes) [mm]."""
+    def _residuals(self, p, w, g0, h):
+        """(free |e|, penetration of zero nodes, opening of plastic nodes) [mm], e = w + g0.
+
+        Reductions with ``where=`` masks: no full-size temporary beyond the masks.
+        """
         free = (p > 0) & (p < h)
         zero = p == 0
         plastic = p == h
-        r_free = float(np.max(np.abs(e[free]))) if free.any() else 0.0
-        r_zero = float(max(0.0, -np.min(e[zero]))) if zero.any() else 0.0
-        r_plastic = float(max(0.0, np.max(e[plastic]))) if plastic.any() else 0.0
+        r_free = r_zero = r_plastic = 0.0
+        if free.any():
+            r_free = max(float(np.max(w, where=free, initial=-math.inf)) + g0,
+                         -(float(np.min(w, where=free, initial=math.inf)) + g0))
+        if zero.any():
+            r_zero = max(0.0, -(float(np.min(w, where=zero, initial=math.inf)) + g0))
+        if plastic.any():
+            r_plastic = max(0.0, float(np.max(w, where=plastic, initial=-math.inf)) + g0)
         return r_free, r_zero, r_plastic
 
-    def _accept(self, p, u, gap, g0, h, target):
-        """Contract test on a gap computed afresh: (passed, worst residual, threshold).
+    def _accept(self, p, w, g0, h, target, scale):
+        """Contract test on w = K p + gap computed afresh: (passed, worst residual, threshold).
 
-        Under load control (``target`` = F / cell_area) sum(p) must also match it to
-        ``tol`` relative.
+        ``scale`` [mm] is the interference scale of g0 + gap. Under load control
+        (``target`` = F / cell_area) sum(p) must also match it to ``tol`` relative.
         """
-        e = u + g0 + gap
-        thr = self.tol * _scale(g0 + gap)
-        worst = max(self._residuals(p, e, h))
+        thr = self.tol * scale
+        worst = max(self._residuals(p, w, g0, h))
         force_ok = target is None or abs(float(p.sum()) - target) <= self.tol * target
         return worst <= thr and force_ok, worst, thr
 
     # ------------------------------------------------------------------ stage 1
-    def _load_by_approach(self, gap, target, h, p_warm=None):
+    def _load_by_approach(self, gap, target, h, p_warm=None) -> StageResult:
         """Load control under a cap: the approach g0 that carries the force.
 
         sum(p(g0)) is continuous, piecewise linear and non-increasing in g0; each
-        evaluation is a bounded displacement-controlled solve, warm-started from the
-        previous answers extrapolated to the new g0 (the free pressures move linearly with
-        g0 while the sets stay). g0 is updated by the secant through the last two
-        evaluations (the first slope: the coarse grid's, scaled by the node count),
-        safeguarded by the bracket [g0 with every node plastic, g0 with no contact] (a
-        step leaving it, or one that fails to shrink it, falls back to regula falsi), to
-        ``tol`` relative in the force. The start comes from the capped problem on the 2h
-        grid (:meth:`_coarse_solve`), on small maps (or from a warm start ``p_warm``) from
-        the elastic answer, clipped. While the force is far off, the inner solves stop at a looser gap tolerance (the
-        gap error that moves the force by a tenth of its error, at most ``_INNER_TOL``,
-        never below ``tol``); the answer returned always comes from a solve at ``tol``.
+        evaluation is a bounded displacement-controlled solve (sharing the solve's
+        ``max_iter``), warm-started from the previous answers extrapolated to the new g0
+        (the free pressures move linearly with g0 while the sets stay). g0 is updated by
+        the secant through the last two evaluations (the first slope: the coarse grid's,
+        scaled by the node count), safeguarded by the bracket [g0 with every node
+        plastic, g0 with no contact] (a step leaving it, or one that fails to shrink it,
+        falls back to regula falsi), to ``tol`` relative in the force. The start comes
+        from the capped problem on the 2h grid (:meth:`_coarse_solve`), on small maps (or
+        from a warm start ``p_warm``) from the elastic answer, clipped. While the force is
+        far off, the inner solves stop at a looser gap tolerance (the gap error that moves
+        the force by a tenth of its error, at most ``_INNER_TOL``, never below ``tol``);
+        the answer returned always comes from a solve at ``tol``.
         """
         op = self.operator
         ones = np.full(gap.shape, h)
         lo = -float(np.max(op.matvec(ones) + gap))  # every node plastic: force H x area
+        del ones
         hi = float(np.max(-gap))  # nothing touches
-        f_lo, f_hi = float(ones.sum()) - target, -target
-        steps = 0
+        f_lo, f_hi = float(gap.size * h) - target, -target
         coarse = self._coarse_solve(gap, None, target, h) if p_warm is None else None
         if coarse is not None:
             p_start, g0, slope = coarse
         else:
-            p_el, g0, _, steps, _ = self._polonsky_keer(gap, None, target, math.inf, p_warm)
-            p_start, slope = np.minimum(p_el, h), None
+            elastic = self._polonsky_keer(gap, None, target, math.inf, p_warm)
+            if not elastic.converged and self.left <= 0:
+                return StageResult(np.minimum(elastic.pressure, h), elastic.g0, False,
+                                   elastic.iterations, f"elastic start: {elastic.message}")
+            p_start, g0, slope = np.minimum(elastic.pressure, h), elastic.g0, None
         g0 = min(max(g0, lo), hi)
         tol, inner_tol = self.tol, _INNER_TOL
         prev = None  # (g0, f, p) of the previous evaluation
         f = math.inf
+        p = p_start
         try:
             for _update in range(1, _PDAS_MAX + 1):
                 self.tol = max(tol, inner_tol)
-                p, _, ok, n, msg = self._polonsky_keer(gap, g0, None, h, p_start)
-                steps += n
-                if not ok:
-                    return BackendResult(p, g0, False, steps, f"at g0 = {g0:.6g} mm: {msg}")
+                res = self._polonsky_keer(gap, g0, None, h, p_start)
+                p = res.pressure
+                if not res.converged:
+                    return StageResult(p, g0, False, self.used,
+                                       f"at g0 = {g0:.6g} mm: {res.message}")
                 f = float(p.sum()) - target
                 if abs(f) <= 0.5 * tol * target:
                     if self.tol <= tol:
                         self.slope = slope
-                        return BackendResult(p, g0, True, steps, "")
+                        return StageResult(p, g0, True, self.used)
                     inner_tol, p_start = tol, p  # right g0, loose answer: tighten only
                     continue
                 if f > 0:  # too much force: g0 larger
@@ -267,9 +303,9 @@ class ArealBackend:
                 g0, p_start = g_new, p_next
         finally:
             self.tol = tol
-        return BackendResult(p, g0, False, steps,
-                             f"the approach for the force was not found in {_PDAS_MAX} "
-                             f"solves (force off by {f * op.cell_area:.3g} N)")
+        return StageResult(p, g0, False, self.used,
+                           f"the approach for the force was not found in {_PDAS_MAX} "
+                           f"solves (force off by {f * op.cell_area:.3g} N)")
 
     def _face_newton(self, fi, ef, load, missing):
         """Step on the free nodes to the minimiser on the current face (sets kept).
@@ -304,9 +340,10 @@ class ArealBackend:
 
         Every second node in x and y, Love's kernel rebuilt for 2 dx x 2 dy, the same
         g0 or mean pressure, solved (recursively, down to ``_COARSE_MIN`` nodes a side) to
-        the looser tolerance ``_COARSE_TOL``; its pressure is spread over the 2 x 2 fine
-        cells it stands for. Only a start: the fine solve and its acceptance test are
-        unchanged, so a poor start costs steps, never accuracy.
+        the looser tolerance ``_COARSE_TOL`` under the same ``max_iter`` on its grid; its
+        pressure is spread over the 2 x 2 fine cells it stands for. Only a start: the
+        fine solve and its acceptance test are unchanged, so a poor start costs steps,
+        never accuracy.
         """
         coarse = self._coarse_solve(gap, g0, target, h)
         return None if coarse is None else coarse[0]
@@ -316,6 +353,7 @@ class ArealBackend:
 
         See :meth:`_coarse_start`; ``slope`` is d(sum p)/d g0 [MPa/mm] of the capped
         load-controlled coarse solve scaled to this grid's node count (None otherwise).
+        The fine start is a new (ny, nx) array, filled without temporaries.
         """
         op = self.operator
         if min(op.nx, op.ny) < 2 * _COARSE_MIN:
@@ -327,204 +365,58 @@ class ArealBackend:
         sub.sparse_max, sub.dense_max = self.sparse_max, self.dense_max
         force = None if target is None else target * gc.size / gap.size * opc.cell_area
         res = sub.solve(gc, g0=g0, force=force, hardness=None if math.isinf(h) else h)
+        del opc, gc
         pc = np.asarray(res.pressure)
         if not np.any(pc > 0):  # nothing touches on the coarse grid: no information
             return None
-        slope = sub.slope * gap.size / gc.size if sub.slope is not None else None
-        return (np.repeat(np.repeat(pc, 2, axis=0), 2, axis=1)[: op.ny, : op.nx],
-                float(res.g0), slope)
+        slope = sub.slope * gap.size / nxc / nyc if sub.slope is not None else None
+        fine = np.empty(op.shape)
+        for oy in (0, 1):
+            for ox in (0, 1):
+                view = fine[oy::2, ox::2]
+                view[...] = pc[: view.shape[0], : view.shape[1]]
+        return fine, float(res.g0), slope
 
-    def _polonsky_keer(self, gap, g0, target, h, p_start=None):
-        """Polonsky-Keer CG; returns (p, g0, converged, steps, message).
+    def _polonsky_keer(self, gap, g0, target, h, p_start=None) -> StageResult:
+        """Polonsky-Keer CG from ``p_start`` (None: the coarse-to-fine or a flat start).
 
-        Works on flat views and on the index set of the loaded nodes: every step costs one
-        FFT product (K t) and a few passes over the map; after a step that clipped or let
-        in at most ``_SPARSE_MAX`` nodes the displacement is corrected by those columns of
-        K (:meth:`ArealOperator.add_columns`) instead of a fresh product; once a step
-        changed no set, one face Newton step (:meth:`_face_newton`) per set. A cold start
-        (``p_start`` None) comes from :meth:`_coarse_start` when the map is large enough;
-        the steps returned are this grid's only.
+        Runs one :class:`_PolonskyKeerRun` on the iterations left to the solve; the
+        iterations of the result are this grid's only.
         """
-        op = self.operator
-        shape = gap.shape
+        gapf = gap.ravel()
         n = gap.size
         load = target is not None
-        finite_h = math.isfinite(h)
-        k00 = op.diagonal
-        gapf = gap.ravel()
         if p_start is None:
-            p_start = self._coarse_start(gap, g0, target, h)
-        if p_start is not None:
-            p = np.array(p_start, dtype=float).ravel()
+            p = self._coarse_start(gap, g0, target, h)  # a new array, owned here
+            p = None if p is None else p.ravel()
+        else:
+            p = np.array(p_start, dtype=float).ravel()  # the caller keeps its own
+        if p is not None:
             if load:
                 p = _rescale(p, target, h)
         elif load:
             p = np.full(n, min(target / n, h))
         else:
-            p = np.clip(-(g0 + gapf) / k00, 0.0, h)
-        u = op.matvec(p.reshape(shape)).ravel()
-        sup = np.flatnonzero(p)  # nodes with p > 0
-        t_full = np.zeros(n)
-        fi_prev = np.zeros(0, dtype=np.intp)
-        w = np.empty(n)  # u + gap
-        g_old = 1.0
-        delta = 0.0
-        since_refresh = 0
-        fresh = True
-        worst = thr = math.inf
-        g0_cur = g0
-        stable = False  # the last step changed no set: try the face Newton step
-        dense_max = min(self.dense_max, int((_DENSE_COST * n * math.log2(max(n, 2))) ** (1 / 3)))
-        depth, spread = float(np.max(-gapf)), float(np.max(gapf) - np.min(gapf))
-        newton_set = None
-        for step in range(1, self.max_iter + 1):
-            if finite_h:
-                below = p[sup] < h
-                fi, pl = sup[below], sup[~below]
-            else:
-                fi, pl = sup, sup[:0]
-            np.add(u, gapf, out=w)
-            wf = w[fi]
-            if load:
-                if fi.size:
-                    g0_cur = -float(wf.mean())
-                else:  # every loaded node plastic: any g0 between the bounds; the midpoint
-                    g0_cur = _plastic_g0(p, w, h)
-            ef = wf + g0_cur
-            # zero nodes that penetrate (p == 0 there, so drop the loaded ones)
-            cand = np.flatnonzero(w < -g0_cur)
-            cand = cand[p[cand] == 0]
-            if fresh:
-                ok, worst, thr = self._accept(p.reshape(shape), u.reshape(shape), gap,
-                                              g0_cur, h, target)
-                if ok:
-                    return p.reshape(shape), g0_cur, True, step - 1, ""
-            else:  # thr = tol * _scale(g0 + gap), without a pass over the map
-                thr = self.tol * (depth - g0_cur if depth - g0_cur > 0
-                                  else max(spread, np.finfo(float).tiny))
-                worst = max(float(np.max(np.abs(ef))) if ef.size else 0.0,
-                            -float(w[cand].min()) - g0_cur if cand.size else 0.0,
-                            float(w[pl].max()) + g0_cur if pl.size else 0.0)
-                if worst <= thr or since_refresh >= _REFRESH:
-                    u = op.matvec(p.reshape(shape)).ravel()  # drift-free, for the test
-                    fresh, since_refresh = True, 0
-                    continue
-            open_pl = pl[w[pl] + g0_cur > 0] if pl.size else pl
-            if not fi.size:
-                # nothing free to move: let the violating nodes in by one local step
-                viol = np.concatenate([cand, open_pl])
-                if not viol.size:
-                    break
-                p[viol] = np.clip(p[viol] - (w[viol] + g0_cur) / k00, 0.0, h)
-                if load:
-                    p = _rescale(p, target, h)
-                sup = np.flatnonzero(p)
-                u, fresh, since_refresh, delta = op.matvec(p.reshape(shape)).ravel(), True, 0, 0.0
-                continue
-            if (stable and 0 < fi.size <= dense_max
-                    and (fi.size, int(fi.sum())) != newton_set):
-                newton_set = (fi.size, int(fi.sum()))
-                step_f = self._face_newton(fi, ef, load, target - float(p[sup].sum())
-                                           if load else 0.0)
-                pf = p[fi]
-                alpha, block = 1.0, None
-                low = step_f < 0
-                ratio = np.full(fi.size, np.inf)
-                ratio[low] = pf[low] / -step_f[low]
-                if finite_h:
-                    high = step_f > 0
-                    ratio[high] = (h - pf[high]) / step_f[high]
-                j = int(np.argmin(ratio))
-                if ratio[j] < 1.0:
-                    alpha, block = float(ratio[j]), j
-                pf = np.clip(pf + alpha * step_f, 0.0, h)
-                if block is not None:  # the node that stopped the step reaches its bound
-                    pf[block] = 0.0 if step_f[block] < 0 else h
-                p[fi] = pf
-                sup = sup[p[sup] > 0]
-                if load:
-                    p = _rescale(p, target, h)
-                u, fresh, since_refresh = op.matvec(p.reshape(shape)).ravel(), True, 0
-                delta, g_old, stable = 0.0, 1.0, False
-                continue
-            g_new = float(ef @ ef)
-            tf = ef + (delta * g_new / g_old) * t_full[fi]
-            g_old = g_new
-            t_full[fi_prev] = 0.0
-            t_full[fi] = tf
-            fi_prev = fi
-            r = op.matvec(t_full.reshape(shape)).ravel()
-            rf = r[fi]
-            if load:
-                rf = rf - rf.mean()
-            denom = float(rf @ tf)
-            if not denom > 0:
-                if delta == 0.0:
-                    raise SolverError(
-                        f"Polonsky-Keer breakdown at step {step}: curvature t'Kt = "
-                        f"{denom:.3g} <= 0 (K should be positive definite)")
-                delta = 0.0  # restart along the steepest descent, which has t'Kt > 0
-                g_old = 1.0
-                continue
-            tau = float(ef @ tf) / denom
-            trial = p[fi] - tau * tf
-            new = np.clip(trial, 0.0, h)
-            clipped = new != trial
-            # the step's correction to p - tau t: clipped free nodes and the nodes let in
-            fix_idx = [fi[clipped]]
-            fix_val = [(new - trial)[clipped]]
-            p[fi] = new
-            enter = np.concatenate([cand, open_pl])
-            if enter.size:
-                old = p[enter]
-                p[enter] = np.clip(old - tau * (w[enter] + g0_cur), 0.0, h)
-                fix_idx.append(enter)
-                fix_val.append(p[enter] - old)
-                delta = 0.0
-            else:
-                delta = 1.0
-            stable = not enter.size and not clipped.any()
-            fix_idx = np.concatenate(fix_idx)
-            fix_val = np.concatenate(fix_val)
-            sup = np.concatenate([fi[new > 0], pl, cand[p[cand] > 0]]) if finite_h else \
-                np.concatenate([fi[new > 0], cand[p[cand] > 0]])
-            if finite_h and open_pl.size:
-                sup = sup[p[sup] > 0]
-            alpha = 1.0
-            if load:
-                if finite_h:
-                    p = _rescale(p, target, h)
-                    sup = np.flatnonzero(p)
-                    fix_idx = None  # the capped rescale is not a multiple: recompute
-                else:
-                    s = float(p[sup].sum())
-                    alpha = target / s if s > 0 else 1.0
-                    p[sup] *= alpha
-            if fix_idx is not None and fix_idx.size <= self.sparse_max:
-                r *= tau
-                u -= r
-                if fix_idx.size:
-                    op.add_columns(u.reshape(shape), fix_idx, fix_val)
-                if alpha != 1.0:
-                    u *= alpha
-                fresh = False
-                since_refresh += 1
-            else:
-                u, fresh, since_refresh = op.matvec(p.reshape(shape)).ravel(), True, 0
-        msg = (f"Polonsky-Keer stopped after {self.max_iter} steps with a residual gap of "
-               f"{worst:.3g} mm above the tolerance {thr:.3g} mm")
-        return p.reshape(shape), float(g0_cur), False, self.max_iter, msg
+            p = np.clip(-(g0 + gapf) / self.operator.diagonal, 0.0, h)
+        return _PolonskyKeerRun(self, gap, g0, target, h, p).run()
 
     # ------------------------------------------------------------------ stage 2
-    def _pdas(self, gap, g0, target, h, p):
+    def _pdas(self, gap, g0, target, h, p) -> StageResult:
+        """Primal-dual active-set polish from ``p`` on the iterations left to the solve."""
         op = self.operator
         k00 = op.diagonal
         g0 = float(g0)
-        u = op.matvec(p)
-        e = u + g0 + gap
+        e = op.matvec(p) + g0 + gap
         seen: set[bytes] = set()
         worst = thr = math.inf
+        start = self.used
         for update in range(1, _PDAS_MAX + 1):
+            if self.left <= 0:
+                return StageResult(p, g0, False, self.used - start, (
+                    f"stopped after {update - 1} set updates ({_spent(self.max_iter)}) "
+                    f"with a residual gap of {worst:.3g} mm above the tolerance "
+                    f"{thr:.3g} mm"))
+            self.left -= 1  # a set update counts one, each of its CG steps one more
             trial = p - e / k00
             zero = trial <= 0
             plastic = trial >= h
@@ -539,24 +431,29 @@ class ArealBackend:
                 zero = ~free & ~plastic
                 key = np.packbits(np.concatenate([free.ravel(), plastic.ravel()])).tobytes()
             seen.add(key)
+            del trial
             base = np.where(plastic, h, 0.0)
             p, g0 = self._reduced_solve(gap, g0, target, h, free, plastic, base, p)
-            u = op.matvec(p)
-            e = u + g0 + gap
+            e = op.matvec(p) + g0 + gap
             thr = self.tol * _scale(g0 + gap)
-            worst = max(self._residuals(p, e, h))
+            worst = max(self._residuals(p, e, 0.0, h))
             bad = np.any(p[free] < 0) or np.any(p[free] > h)
             p = np.clip(p, 0.0, h)  # exact bounds; a violated bound changes the set next
             if not bad:
-                ok, worst, thr = self._accept(p, op.matvec(p), gap, g0, h, target)
+                ok, worst, thr = self._accept(p, op.matvec(p) + gap, g0, h, target,
+                                              _scale(g0 + gap))
                 if ok:
-                    return p, g0, True, update, ""
-        return p, g0, False, _PDAS_MAX, (
+                    return StageResult(p, g0, True, self.used - start)
+        return StageResult(p, g0, False, self.used - start, (
             f"stopped after {_PDAS_MAX} set updates with a residual gap of {worst:.3g} mm "
-            f"above the tolerance {thr:.3g} mm; raise max_iter or tol")
+            f"above the tolerance {thr:.3g} mm; raise max_iter or tol"))
 
     def _reduced_solve(self, gap, g0, target, h, free, plastic, base, p0):
-        """Projected PCG for p_F with p = base off F; returns (p, g0)."""
+        """Projected PCG for p_F with p = base off F; returns (p, g0).
+
+        Each PCG step (one product K_FF v) takes one of the iterations left to the solve;
+        the PCG stops when they are spent.
+        """
         op = self.operator
         load = target is not None
         p = base.copy()
@@ -569,6 +466,7 @@ class ArealBackend:
         full = np.zeros(gap.shape)
 
         def kff(v):
+            self.left -= 1
             full[:] = 0.0
             full[free] = v
             return op.matvec(full)[free]
@@ -585,9 +483,10 @@ class ArealBackend:
             x = x * (want / s) if s > 0 else np.full(m, want / m)
         scale = _scale(g0 + gap)
         tol_abs = 0.3 * self.tol * scale
-        maxit = 100 + 10 * int(math.sqrt(m))
+        maxit = max(0, min(100 + 10 * int(math.sqrt(m)), self.left))
         if not load:
             r = kff(x) + g0 + rhs_shift
+            self.left += 1  # the residual's product is not a PCG step
             x, _ = pcg(kff, lambda res: (res, mff(res), None), x, r, tol_abs, maxit)
             p[free] = x
             return p, g0
@@ -602,9 +501,259 @@ class ArealBackend:
             return rs - c, ms - c * ones_m, shift + c
 
         r = kff(x) + rhs_shift
+        self.left += 1  # the residual's product is not a PCG step
         x, c = pcg(kff, project, x, r, tol_abs, maxit)
         p[free] = x
         return p, -c
+
+
+class _PolonskyKeerRun:
+    """One Polonsky-Keer solve on flat views: its state and its named steps.
+
+    Map-sized arrays (float64): ``p``, ``w`` = K p + gap (kept up to date by sparse
+    column updates between fresh FFT products), the search direction ``t`` (zero off
+    the free set) and ``r`` = K t; everything else lives on index sets. Each step takes
+    one of the backend's iterations left (:attr:`ArealBackend.left`).
+    """
+
+    def __init__(self, backend: ArealBackend, gap, g0, target, h, p):
+        op = backend.operator
+        self.backend, self.op = backend, op
+        self.shape = gap.shape
+        self.gapf = gap.ravel()
+        self.target, self.h = target, h
+        self.load = target is not None
+        self.capped = math.isfinite(h)
+        self.k00 = op.diagonal
+        n = gap.size
+        self.p = p
+        self.w = np.empty(n)
+        self.t = np.zeros(n)
+        self.r = np.empty(n)
+        self.fi_prev = np.zeros(0, dtype=np.intp)
+        self.g_old, self.delta = 1.0, 0.0
+        self.since_refresh, self.fresh = 0, True
+        self.worst = self.thr = math.inf
+        self.g0 = g0
+        self.stable = False  # the last step changed no set: try the face Newton step
+        self.newton_set = None
+        self.dense_max = min(backend.dense_max,
+                             int((_DENSE_COST * n * math.log2(max(n, 2))) ** (1 / 3)))
+        gmin, gmax = float(self.gapf.min()), float(self.gapf.max())
+        self.depth, self.spread = -gmin, gmax - gmin
+        self.sup = np.flatnonzero(p)  # nodes with p > 0
+        self.refresh()
+
+    # ------------------------------------------------------------------ pieces
+    def refresh(self) -> None:
+        """w = K p + gap by a fresh FFT product (drift-free, for the acceptance test)."""
+        self.op.matvec(self.p.reshape(self.shape), out=self.w.reshape(self.shape))
+        self.w += self.gapf
+        self.fresh, self.since_refresh = True, 0
+
+    def threshold(self) -> float:
+        """tol x the interference scale of g0 + gap, without a pass over the map."""
+        depth = self.depth - self.g0
+        return self.backend.tol * (depth if depth > 0
+                                   else max(self.spread, np.finfo(float).tiny))
+
+    def sets(self):
+        """(free nodes, plastic nodes, gap on the free nodes, penetrating zero nodes).
+
+        Under load control g0 is set here: minus the mean of w on the free set.
+        """
+        p, w, sup = self.p, self.w, self.sup
+        if self.capped:
+            below = p[sup] < self.h
+            fi, pl = sup[below], sup[~below]
+        else:
+            fi, pl = sup, sup[:0]
+        wf = w[fi]
+        if self.load:
+            if fi.size:
+                self.g0 = -float(wf.mean())
+            else:  # every loaded node plastic: any g0 between the bounds; the midpoint
+                self.g0 = _plastic_g0(p, w, self.h)
+        ef = wf + self.g0
+        cand = np.flatnonzero(w < -self.g0)  # zero nodes that penetrate
+        cand = cand[p[cand] == 0]
+        return fi, pl, ef, cand
+
+    def accept(self) -> bool:
+        """The contract test on the fresh w (sets ``worst`` and ``thr``)."""
+        ok, self.worst, self.thr = self.backend._accept(
+            self.p, self.w, self.g0, self.h, self.target, self.threshold() / self.backend.tol)
+        return ok
+
+    def estimate(self, pl, ef, cand) -> None:
+        """``worst`` from the updated w, on the index sets only (no pass over the map)."""
+        w, g0 = self.w, self.g0
+        self.thr = self.threshold()
+        self.worst = max(float(np.max(np.abs(ef))) if ef.size else 0.0,
+                         -float(w[cand].min()) - g0 if cand.size else 0.0,
+                         float(w[pl].max()) + g0 if pl.size else 0.0)
+
+    def release(self, viol) -> None:
+        """Nothing free to move: let the violating nodes in by one local step."""
+        p, w = self.p, self.w
+        p[viol] = np.clip(p[viol] - (w[viol] + self.g0) / self.k00, 0.0, self.h)
+        if self.load:
+            self.p = p = _rescale(p, self.target, self.h)
+        self.sup = np.flatnonzero(p)
+        self.delta = 0.0
+        self.refresh()
+
+    def newton(self, fi, ef) -> None:
+        """One face Newton step (:meth:`ArealBackend._face_newton`), stopped at a bound."""
+        p, h = self.p, self.h
+        self.newton_set = (fi.size, int(fi.sum()))
+        missing = self.target - float(p[self.sup].sum()) if self.load else 0.0
+        step_f = self.backend._face_newton(fi, ef, self.load, missing)
+        pf = p[fi]
+        alpha, block = 1.0, None
+        low = step_f < 0
+        ratio = np.full(fi.size, np.inf)
+        ratio[low] = pf[low] / -step_f[low]
+        if self.capped:
+            high = step_f > 0
+            ratio[high] = (h - pf[high]) / step_f[high]
+        j = int(np.argmin(ratio))
+        if ratio[j] < 1.0:
+            alpha, block = float(ratio[j]), j
+        pf = np.clip(pf + alpha * step_f, 0.0, h)
+        if block is not None:  # the node that stopped the step reaches its bound
+            pf[block] = 0.0 if step_f[block] < 0 else h
+        p[fi] = pf
+        self.sup = self.sup[p[self.sup] > 0]
+        if self.load:
+            self.p = _rescale(p, self.target, h)
+        self.refresh()
+        self.delta, self.g_old, self.stable = 0.0, 1.0, False
+
+    def cg_step(self, fi, pl, ef, cand, open_pl, step) -> None:
+        """One projected CG step along t (with the entering nodes' steepest descent)."""
+        op, p, w, t, h = self.op, self.p, self.w, self.t, self.h
+        g_new = float(ef @ ef)
+        tf = ef + (self.delta * g_new / self.g_old) * t[fi]
+        self.g_old = g_new
+        t[self.fi_prev] = 0.0
+        t[fi] = tf
+        self.fi_prev = fi
+        r = op.matvec(t.reshape(self.shape), out=self.r.reshape(self.shape)).ravel()
+        rf = r[fi]
+        if self.load:
+            rf = rf - rf.mean()
+        denom = float(rf @ tf)
+        if not denom > 0:
+            if self.delta == 0.0:
+                raise SolverError(
+                    f"Polonsky-Keer breakdown at step {step}: curvature t'Kt = "
+                    f"{denom:.3g} <= 0 (K should be positive definite)")
+            self.delta = 0.0  # restart along the steepest descent, which has t'Kt > 0
+            self.g_old = 1.0
+            return
+        tau = float(ef @ tf) / denom
+        trial = p[fi] - tau * tf
+        new = np.clip(trial, 0.0, h)
+        clipped = new != trial
+        # the step's correction to p - tau t: clipped free nodes and the nodes let in
+        fix_idx = [fi[clipped]]
+        fix_val = [(new - trial)[clipped]]
+        p[fi] = new
+        enter = np.concatenate([cand, open_pl])
+        if enter.size:
+            old = p[enter]
+            p[enter] = np.clip(old - tau * (w[enter] + self.g0), 0.0, h)
+            fix_idx.append(enter)
+            fix_val.append(p[enter] - old)
+            self.delta = 0.0
+        else:
+            self.delta = 1.0
+        self.stable = not enter.size and not clipped.any()
+        fix_idx = np.concatenate(fix_idx)
+        fix_val = np.concatenate(fix_val)
+        if self.capped:
+            sup = np.concatenate([fi[new > 0], pl, cand[p[cand] > 0]])
+            if open_pl.size:
+                sup = sup[p[sup] > 0]
+        else:
+            sup = np.concatenate([fi[new > 0], cand[p[cand] > 0]])
+        alpha = 1.0
+        if self.load:
+            if self.capped:
+                self.p = p = _rescale(p, self.target, h)
+                sup = np.flatnonzero(p)
+                fix_idx = None  # the capped rescale is not a multiple: recompute
+            else:
+                s = float(p[sup].sum())
+                alpha = self.target / s if s > 0 else 1.0
+                p[sup] *= alpha
+        self.sup = sup
+        if fix_idx is not None and fix_idx.size <= self.backend.sparse_max:
+            r *= tau
+            w -= r  # w - tau K t, then the columns of the corrections
+            if fix_idx.size:
+                op.add_columns(w.reshape(self.shape), fix_idx, fix_val)
+            if alpha != 1.0:  # K (alpha p) + gap
+                w -= self.gapf
+                w *= alpha
+                w += self.gapf
+            self.fresh = False
+            self.since_refresh += 1
+        else:
+            self.refresh()
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> StageResult:
+        """Iterate until the acceptance test passes or the iterations are spent."""
+        backend = self.backend
+        steps = 0
+        stuck = stalled = False
+        best, best_step = math.inf, 0
+        while True:
+            fi, pl, ef, cand = self.sets()
+            if self.fresh:
+                if self.accept():
+                    return StageResult(self.p.reshape(self.shape), self.g0, True, steps)
+                if self.worst < 0.9 * best:
+                    best, best_step = self.worst, steps
+                elif steps - best_step >= _STALL:
+                    stalled = True
+                    break
+            else:
+                self.estimate(pl, ef, cand)
+                if self.worst <= self.thr or self.since_refresh >= _REFRESH:
+                    self.refresh()
+                    continue
+            if backend.left <= 0:
+                break
+            open_pl = pl[self.w[pl] + self.g0 > 0] if pl.size else pl
+            if not fi.size:
+                viol = np.concatenate([cand, open_pl])
+                if not viol.size:
+                    stuck = True
+                    break
+                backend.left -= 1
+                steps += 1
+                self.release(viol)
+                continue
+            backend.left -= 1
+            steps += 1
+            if (self.stable and 0 < fi.size <= self.dense_max
+                    and (fi.size, int(fi.sum())) != self.newton_set):
+                self.newton(fi, ef)
+            else:
+                self.cg_step(fi, pl, ef, cand, open_pl, steps)
+        if not self.fresh:  # the last steps' answer, tested on a fresh gap
+            self.refresh()
+            self.sets()
+            if self.accept():
+                return StageResult(self.p.reshape(self.shape), self.g0, True, steps)
+        why = ("no node can move" if stuck else
+               f"no progress in {_STALL} steps" if stalled else _spent(backend.max_iter))
+        msg = (f"Polonsky-Keer stopped after {steps} steps ({why}) with a residual gap of "
+               f"{self.worst:.3g} mm above the tolerance {self.thr:.3g} mm")
+        return StageResult(self.p.reshape(self.shape), float(self.g0), False, steps, msg)
 
 
 def _rescale(p, target, h):

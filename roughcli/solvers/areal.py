@@ -50,7 +50,13 @@ def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = 
         Largest gap on free contact nodes and largest penetration, relative to the
         largest initial interference.
     max_iter : int, optional
-        Limit on the backend's conjugate-gradient steps (None: 2000).
+        Limit on the iterations of the whole solve on the map (None: 2000), every stage
+        and with or without ``hardness`` alike: Polonsky-Keer steps (summed over the inner
+        solves of load control under a cap) plus the active-set polish's set updates and
+        conjugate-gradient steps, each about one FFT product on the map (the coarse-grid
+        starts run under the same limit on their 4x smaller grids). When it is spent the
+        result has status NOT_CONVERGED (3) and its message says so; ``iterations`` never
+        exceeds it.
     initial_pressure : ndarray, shape (ny, nx) [MPa], optional
         Warm start, e.g. the previous step of a sweep: seeds the Polonsky-Keer iteration
         instead of the coarse-to-fine start (clipped to [0, hardness]). Only the steps
