@@ -206,3 +206,48 @@ def test_cli_areal_sweep_refusals(small_map, tmp_path, args, message):
     assert res.exit_code == 2, err
     assert len(err.splitlines()) == 1 and message in err, err
     assert not (tmp_path / "m.sweep.nc").exists()
+
+
+@pytest.mark.parametrize("hardness", [None, 2500.0])
+def test_sweep_predicted_start_is_closer_and_steps_equal_cold_solves(small_map, hardness,
+                                                                    monkeypatch):
+    # run_areal_sweep starts each step from the frozen-set prediction of the previous
+    # one: elastic, the prediction is closer (L2) to the next step's answer than the
+    # previous pressure (measured ratios 0.44, 0.90, 0.54 on these doublings of the
+    # load); with and without a cap every step's scalars equal a cold solve_areal's
+    import roughcli.runs.areal_sweep as sweep_mod
+    from roughcli.config import build_config
+    from roughcli.contact.areal import ArealOperator
+    from roughcli.solvers.areal import solve_areal
+
+    pressures = [5.0, 10.0, 20.0, 40.0]
+    cfg = build_config(None, body2__radius=5.0, body2__radius_y=5.0,
+                       body1__hardness=hardness)
+    prep = sweep_mod.prepare_areal_sweep(small_map, cfg, "load", np.asarray(pressures))
+    hm = prep.base.heightmap
+    op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, "free")
+    cold = [solve_areal(op, prep.gap, force=p * op.area, hardness=hardness)
+            for p in pressures]
+    assert all(c.success for c in cold)
+    starts = []
+    real = sweep_mod.predict_areal_start
+
+    def spy(*args, **kwargs):
+        starts.append(real(*args, **kwargs))
+        return starts[-1]
+
+    monkeypatch.setattr(sweep_mod, "predict_areal_start", spy)
+    ds = sweep_mod.run_areal_sweep(small_map, cfg, mean_pressures=pressures, prepared=prep)
+    assert len(starts) == len(pressures) - 1
+    for j, start in enumerate(starts):
+        target = cold[j + 1].pressure
+        if hardness is None:  # under a cap the plastic set moves too: no claim
+            assert (np.linalg.norm(start - target)
+                    < 0.95 * np.linalg.norm(cold[j].pressure - target)), j
+    np.testing.assert_array_equal(ds["status"].values, 0)
+    np.testing.assert_allclose(ds["force"].values, [c.force for c in cold], rtol=1e-9)
+    np.testing.assert_allclose(ds["contact_fraction"].values,
+                               [c.contact.mean() for c in cold], rtol=0, atol=0)
+    peak = max(c.pressure.max() for c in cold)
+    np.testing.assert_allclose(ds["max_pressure"].values, [c.pressure.max() for c in cold],
+                               rtol=0, atol=1e-6 * peak)

@@ -4,9 +4,10 @@ The areal counterpart of :mod:`roughcli.runs.sweep` (SPEC Secs. 9 and 12). The m
 levelled, filtered and checked once by :func:`roughcli.runs.areal.prepare_areal` (the first
 step stands in for the loading); one :class:`~roughcli.contact.areal.ArealOperator` (its
 kernel spectrum and lag tables) serves every step, and each step is warm-started from the
-previous step's pressure (``initial_pressure`` of :func:`roughcli.solvers.areal.solve_areal`,
-which skips the coarse-to-fine start; the answer is the same to the tolerance). A failed
-step is recorded (status, NaN numbers) and the next one starts cold.
+frozen-set linear prediction from the previous step (:func:`predict_areal_start`, passed
+as ``initial_pressure`` of :func:`roughcli.solvers.areal.solve_areal`, which skips the
+coarse-to-fine start; the answer is the same to the tolerance). A failed step is recorded
+(status, NaN numbers) and the next one starts cold.
 
 Per step the stiffness k = dF/d(delta) [N/mm] is the exact frozen-set value
 :func:`roughcli.solvers.areal.areal_stiffness` over the elastic contact nodes, checked
@@ -26,7 +27,8 @@ from roughcli.config import RunConfig
 from roughcli.errors import ParameterError, SolverError
 from roughcli.runs.areal import PreparedAreal, areal_attrs, prepare_areal
 
-__all__ = ["check_areal_steps", "prepare_areal_sweep", "run_areal_sweep"]
+__all__ = ["check_areal_steps", "prepare_areal_sweep", "predict_areal_start",
+           "run_areal_sweep"]
 
 
 def check_areal_steps(mean_pressures=None, approaches=None) -> tuple[str, np.ndarray]:
@@ -90,9 +92,10 @@ def _sweep_attrs(prep: PreparedAreal, control: str, steps: np.ndarray, solver: s
                  else "n/a (displacement control)"),
         g0_mm="solved per step" if control == "load" else f"per step: {listed}",
         g0_rule="solved (load control)" if control == "load" else "given per step",
-        warm_start="each step starts from the previous step's pressure "
-                   "(solve_areal initial_pressure, no coarse-to-fine start); after a failed "
-                   "step the next starts cold",
+        warm_start="each step starts from the frozen-set linear prediction from the "
+                   "previous step (runs.areal_sweep.predict_areal_start, solve_areal "
+                   "initial_pressure, no coarse-to-fine start); after a failed step the "
+                   "next starts cold",
         stiffness_method="cell_area x 1' K_AA^-1 1 on the step's elastic contact nodes A "
                          "(0 < p < H; frozen set, exact; SPEC Sec. 12): Cholesky of K_AA up "
                          "to 3000 nodes, else PCG with K_AA by FFT and masking",
@@ -108,6 +111,43 @@ def _sweep_attrs(prep: PreparedAreal, control: str, steps: np.ndarray, solver: s
                        else "none (elastic: no --hardness)"),
     )
     return attrs
+
+
+def predict_areal_start(op, solution, stiffness: float, response, control: str,
+                        next_step: float, hardness: float | None) -> np.ndarray:
+    """Warm start of the next step: the frozen-set linear prediction from ``solution``.
+
+    The areal form of :func:`roughcli.runs.sweep.predict_start`: while no set changes, p
+    and e are linear in the approach delta, p_A + q d(delta) on the elastic contact
+    nodes A (q = K_AA^-1 1, ``response`` of
+    :func:`~roughcli.solvers.areal.areal_stiffness`) and e - (1 - K q) d(delta)
+    elsewhere, with d(delta) = (F_next - F) / k under load control (``next_step`` a
+    force [N]) and g0 - g0_next under displacement control (``next_step`` [mm]). A nodes
+    predicted to unload start at 0, those predicted above the hardness at H, free nodes
+    predicted to penetrate start in contact with the local estimate -e / K_00. Only the
+    steps the solver takes depend on it, never the answer (the acceptance test is the
+    same); without a usable prediction it is the solution's pressure (the plain warm
+    start). One FFT product.
+    """
+    p = solution.pressure
+    if response is None or not (math.isfinite(stiffness) and stiffness > 0):
+        return p
+    step = ((next_step - solution.force) / stiffness if control == "load"
+            else solution.g0 - next_step)
+    active = solution.contact & ~solution.plastic
+    start = p + response * step  # response is 0 off A
+    start[active & (start < 0)] = 0.0
+    if hardness is not None:
+        np.minimum(start, hardness, out=start)
+    e = op.matvec(response)
+    np.subtract(1.0, e, out=e)
+    e *= -step
+    e += solution.final_gap  # the predicted gap e - (1 - K q) d(delta)
+    join = ~solution.contact & (e < 0)
+    start[join] = -e[join] / op.diagonal
+    if hardness is not None:
+        np.minimum(start, hardness, out=start)
+    return start
 
 
 def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=None,
@@ -164,11 +204,16 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
         record = dict(areal_result(solution, x, y, hm.dx, hm.dy, None, {}).scalars)
         if solution.success:
             active = solution.contact & ~solution.plastic
+            response = None
             try:
-                record["stiffness"] = areal_stiffness(op, active)[0]
+                record["stiffness"], response = areal_stiffness(op, active)
             except SolverError:  # K_AA not positive definite to round-off: recorded as NaN
                 record["stiffness"] = math.nan
-            start = solution.pressure
+            start = (predict_areal_start(op, solution, record["stiffness"], response,
+                                         control, float(steps[j + 1]) * (op.area if control
+                                                                         == "load" else 1.0),
+                                         hardness)
+                     if j + 1 < steps.size else None)
             sets.append(solution.contact)
         else:
             record["stiffness"] = math.nan
