@@ -4,8 +4,10 @@ Map: the self-affine map of bench_areal.py (0.8 mm side, steel on steel, flat), 
 pressure 10 MPa, tol 1e-9. Every measurement runs in a fresh process (peak RSS is a
 process's high-water mark):
 
-* ``solve``: the library call ``solve_areal`` alone (ru_maxrss of that process; the
-  baseline after the imports and the map is printed too, and (peak - baseline) / nodes);
+* ``solve``: the library call ``solve_areal`` alone: the peak RSS of that process after
+  its high-water mark was reset once the map existed (VmHWM of /proc/self/status), and
+  (peak - RSS before the solve) / nodes, the solve's own bytes per node (operator,
+  solver, post-check, result);
 * ``cli``: ``roughcontact solve MAP.h5 --areal --mean-pressure 10 [--boundary B]
   -o OUT.nc`` on the map written as HDF5, peak RSS by ``/usr/bin/time -f %M``, beside
   :func:`roughcli.runs.areal.memory_estimate` (the number ``--memory-budget`` is checked
@@ -25,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -49,18 +50,29 @@ def one(n: int, boundary: str, workers: int = 1) -> dict:
     z = self_affine(n)
     gap = -z
     del z
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    # the map's own generation peaks higher than its array: reset the high-water mark
+    # (Linux: "5" > /proc/self/clear_refs) so that the peak is the solve's
+    Path("/proc/self/clear_refs").write_text("5")
+    base = _status_mib("VmRSS")
     t, c = time.perf_counter(), time.process_time()
     with scipy.fft.set_workers(workers):
         op = ArealOperator(n, n, SIDE / n, SIDE / n, E_PRIME, boundary)
         s = solve_areal(op, gap, force=10.0 * op.area, tol=1e-9)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = _status_mib("VmHWM")
     return {"n": n, "boundary": boundary, "baseline_mib": base, "peak_mib": peak,
             "b_per_node": (peak - base) * 2**20 / n / n, "wall_s": time.perf_counter() - t,
             "cpu_s": time.process_time() - c, "status": s.status, "message": s.message,
             "iterations": s.iterations, "force": s.force,
             "max_pressure": float(s.pressure.max()),
             "contact_fraction": float(s.contact.mean())}
+
+
+def _status_mib(key: str) -> float:
+    """A field of /proc/self/status (VmRSS: now, VmHWM: the peak) [MiB]."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no {key} in /proc/self/status")
 
 
 def write_map(path: Path, n: int) -> None:

@@ -103,6 +103,11 @@ def love_influence(X, Y, a: float, b: float, contact_modulus: float) -> np.ndarr
     return val / (math.pi * e_star)
 
 
+#: Bytes of complex scratch per FFT block of :meth:`ArealOperator.matvec` (the padded
+#: transform is done a block of columns or rows at a time, never on the whole padded grid).
+FFT_BLOCK_BYTES = 2 * 2**20
+
+
 def _lag_kernel(nx: int, ny: int, dx: float, dy: float, contact_modulus: float) -> np.ndarray:
     """Love's kernel for the lags (iy dy, ix dx), 0 <= ix < nx, 0 <= iy < ny [mm/MPa].
 
@@ -113,9 +118,17 @@ def _lag_kernel(nx: int, ny: int, dx: float, dy: float, contact_modulus: float) 
     """
     xc = (np.arange(nx + 1) - 0.5) * dx
     yc = (np.arange(ny + 1) - 0.5) * dy
-    f = _love_f(xc[None, :], yc[:, None])
-    k = f[1:, 1:] - f[:-1, 1:] - f[1:, :-1] + f[:-1, :-1]
-    return k / (math.pi * contact_modulus / 2.0)
+    out = np.empty((ny, nx))
+    rows = max(1, FFT_BLOCK_BYTES // (8 * (nx + 1)))  # F's temporaries stay block-sized
+    for r0 in range(0, ny, rows):
+        r1 = min(ny, r0 + rows)
+        f = _love_f(xc[None, :], yc[r0: r1 + 1, None])
+        blk = out[r0:r1]
+        np.subtract(f[1:, 1:], f[:-1, 1:], out=blk)
+        blk -= f[1:, :-1]
+        blk += f[:-1, :-1]
+    out /= math.pi * contact_modulus / 2.0
+    return out
 
 
 def _positive(name: str, value: float, unit: str) -> float:
@@ -125,9 +138,6 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
-#: Bytes of complex scratch per FFT block of :meth:`ArealOperator.matvec` (the padded
-#: transform is done a block of columns or rows at a time, never on the whole padded grid).
-FFT_BLOCK_BYTES = 2 * 2**20
 
 
 def _even_spectrum_half(kernel: np.ndarray, my: int, mx: int) -> np.ndarray:

@@ -76,6 +76,8 @@ _COARSE_MIN = 128  # coarse-to-fine start on maps with at least twice this many 
 _COARSE_TOL = 1e-5  # relative gap tolerance of the coarse solves (a start only)
 _DENSE_MAX = 5000  # face Newton step by Cholesky of K_FF for free sets up to this size
 _DENSE_COST = 3000.0  # ... and m^3 <= this x N log2 N (Cholesky vs ~20 products, measured)
+_DENSE_BYTES_PER_NODE = 16  # ... and its 8 m^2 bytes at most this per map node
+_DENSE_BYTES_MIN = 32 * 2**20  # ... or this many bytes (small maps)
 _SPARSE_MAX = 40  # at most this many column updates instead of one FFT product (measured)
 _INNER_TOL = 1e-5  # loosest gap tolerance of the inner solves of load control under a cap
 _STALL = 100  # stage 1 hands over to the polish after this many steps in which the fresh
@@ -142,6 +144,15 @@ class ArealBackend:
     def solve(self, gap: np.ndarray, *, g0: float | None, force: float | None,
               hardness: float | None = None,
               initial_pressure: np.ndarray | None = None) -> BackendResult:
+        """Solve the (bounded) LCP; see :meth:`_solve`. The cached dense factor of the
+        face Newton steps (up to 200 MB) is released when it returns."""
+        try:
+            return self._solve(gap, g0=g0, force=force, hardness=hardness,
+                               initial_pressure=initial_pressure)
+        finally:
+            self._factor = None
+
+    def _solve(self, gap, *, g0, force, hardness, initial_pressure) -> BackendResult:
         """Solve the (bounded) LCP; ``gap`` [mm] of shape (ny, nx) without g0.
 
         ``initial_pressure`` [MPa] (e.g. the previous step of a sweep) seeds Polonsky-Keer
@@ -320,6 +331,7 @@ class ArealBackend:
         if cached is not None and np.array_equal(cached[0], fi):
             factor = cached[1]  # the same free set as the last face (an outer loop's solve)
         else:
+            self._factor = cached = None  # one dense block in memory at a time
             kff = self.operator.block(fi)
             try:
                 factor = scipy.linalg.cho_factor(kff, lower=True, overwrite_a=True,
@@ -538,7 +550,8 @@ class _PolonskyKeerRun:
         self.stable = False  # the last step changed no set: try the face Newton step
         self.newton_set = None
         self.dense_max = min(backend.dense_max,
-                             int((_DENSE_COST * n * math.log2(max(n, 2))) ** (1 / 3)))
+                             int((_DENSE_COST * n * math.log2(max(n, 2))) ** (1 / 3)),
+                             math.isqrt(max(_DENSE_BYTES_PER_NODE * n, _DENSE_BYTES_MIN) // 8))
         gmin, gmax = float(self.gapf.min()), float(self.gapf.max())
         self.depth, self.spread = -gmin, gmax - gmin
         self.sup = np.flatnonzero(p)  # nodes with p > 0
