@@ -172,8 +172,34 @@ def areal_rows(repeat):
 
     t_cold, c_cold, ok = _timed(cold_once, repeat)
     assert all(ok)
-    t_warm, c_warm, ds = _timed(lambda: run_areal_sweep(SAMPLE, cfg, mean_pressures=PRESSURES,
-                                                        prepared=prep), repeat)
+    import roughcli.runs.areal_sweep as sweep_mod
+    import roughcli.solvers.areal as areal_mod
+
+    parts = {"solve_areal": 0.0, "areal_stiffness": 0.0, "predict_areal_start": 0.0}
+    steps = []
+
+    def timed_part(mod, name):  # CPU of one piece of the warm sweep, summed over steps
+        real = getattr(mod, name)
+
+        def wrapper(*args, **kwargs):
+            c = time.process_time()
+            out = real(*args, **kwargs)
+            parts[name] += time.process_time() - c
+            if name == "solve_areal":
+                steps.append(out.iterations)
+            return out
+        setattr(mod, name, wrapper)
+        return real
+
+    reals = [(m, n, timed_part(m, n)) for m, n in ((areal_mod, "solve_areal"),
+                                                   (areal_mod, "areal_stiffness"),
+                                                   (sweep_mod, "predict_areal_start"))]
+    try:
+        t_warm, c_warm, ds = _timed(lambda: run_areal_sweep(
+            SAMPLE, cfg, mean_pressures=PRESSURES, prepared=prep), repeat)
+    finally:
+        for m, n, real in reals:
+            setattr(m, n, real)
     assert int((ds["status"].values != 0).sum()) == 0
     print(f"12-step areal sweep, {hm.ny} x {hm.nx} map (sample_data/liner.h5, "
           f"configs/paper-liner.toml, 1 to 100 MPa)")
@@ -183,6 +209,9 @@ def areal_rows(repeat):
           f"{t_warm:9.2f} {c_warm:8.2f}")
     print(f"cold / warm = {t_cold / t_warm:.2f} (wall), {c_cold / c_warm:.2f} (CPU); "
           f"kappa = {float(ds['kappa']):.3g}")
+    print("warm sweep's CPU by part (summed over the steps and repeats): "
+          + ", ".join(f"{k} {v:.2f} s" for k, v in parts.items()))
+    print(f"warm steps' iterations: {steps[:len(PRESSURES)]}")
     print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 

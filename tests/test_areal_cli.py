@@ -265,18 +265,18 @@ def test_single_profile_is_refused(cli, tmp_path):
 
 
 def test_memory_budget(cli, map64, tmp_path):
-    """Estimate = 200 MiB + 320 B x nx x ny (free): 64^2 needs 201.25 MiB."""
+    """Estimate = 170 MiB + 80 B x nx x ny (free): 64^2 needs 170.3125 MiB."""
     from roughcli.runs.areal import largest_square, memory_estimate
 
-    assert memory_estimate(NX, NY, "free") == pytest.approx(200 + 320 * 4096 / 2**20)
+    assert memory_estimate(NX, NY, "free") == pytest.approx(170 + 80 * 4096 / 2**20)
     assert memory_estimate(2048, 2048, "free") <= 2048  # the issue's 2048^2 in 2 GB
     assert largest_square(2048, "free") >= 2048
-    _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "201"],
-             "needs about 201 MiB, over the memory budget of 201 MiB: crop the map to at most "
-             "about 57 x 57 points")  # floor(sqrt(1 MiB / 320 B)) = floor(57.2)
-    _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "201.2"],
-             "crop the map to at most about 62 x 62 points")  # sqrt(1.2 MiB / 320 B) = 62.7
-    _solve(cli, map64, "--areal", "--mean-pressure", "10", "--memory-budget", "202",
+    _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "170.2"],
+             "needs about 170 MiB, over the memory budget of 170 MiB: crop the map to at most "
+             "about 51 x 51 points")  # floor(sqrt(0.2 MiB / 80 B)) = floor(51.2)
+    _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "170.25"],
+             "crop the map to at most about 57 x 57 points")  # sqrt(0.25 MiB / 80 B) = 57.2
+    _solve(cli, map64, "--areal", "--mean-pressure", "10", "--memory-budget", "171",
            "-o", tmp_path / "ok.nc")
 
 
@@ -344,3 +344,30 @@ def test_batch_areal_on_two_maps(cli, map64, tmp_path):
     assert [float(r["force"]) for r in rows] == list(ds["force"].values)
     refused = cli("batch", "--areal", map64, "--load", "3", "-o", tmp_path / "c.nc")
     assert refused.exit_code == 2 and not (tmp_path / "c.nc").exists()
+
+
+def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
+    # the --memory-budget estimate against the peak RSS of a real CLI areal solve in a
+    # fresh process (a 512^2 self-affine map at 10 MPa, steel, flat): within 20 %
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import rough_map_um, write_h5
+
+    import roughcli
+    from roughcli.runs.areal import memory_estimate
+
+    n = 512
+    path = write_h5(tmp_path / "m.h5", rough_map_um(n, n, seed=4), dx=0.8 / n)
+    prog = ("import resource, subprocess, sys; "
+            "subprocess.run(sys.argv[1:], check=True); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", "solve", str(path),
+           "--areal", "--mean-pressure", "10", "-o", str(tmp_path / "o.nc"), "-q"]
+    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]))
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path,
+                         env=env)
+    measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
+    assert abs(memory_estimate(n, n, "free") - measured) <= 0.2 * measured, measured

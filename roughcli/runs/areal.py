@@ -50,13 +50,13 @@ __all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "PreparedAreal", "memory_
            "largest_square", "check_memory", "prepare_areal", "run_areal",
            "AREAL_EDGE_THRESHOLD", "areal_edge_warning", "run_areal_batch"]
 
-#: Process baseline of a CLI solve (Python, numpy, scipy, xarray, the map's copies) [MiB].
-MEMORY_BASE_MIB = 200.0
-#: Peak bytes per map node of the areal solve, operator included, measured with
-#: ``benchmarks/areal_memory.py`` (ru_maxrss, self-affine map, 10 MPa): 512^2 free 206 B,
-#: 1024^2 free 197 B, 512^2 periodic 117 B; rounded up with a margin of about 1.5 for
-#: the backend's set updates and a denser contact. 2048^2 free: 1480 MiB.
-MEMORY_BYTES_PER_NODE = {"free": 320.0, "periodic": 160.0}
+#: Process baseline of a CLI areal solve (Python, numpy, scipy, xarray, h5py) [MiB].
+MEMORY_BASE_MIB = 170.0
+#: Bytes per map node of a CLI areal solve (the map's heights and gap, the operator, the
+#: solver, the post-check and the result), fitted to the peak RSS of
+#: ``python benchmarks/areal_memory.py --sizes 1024 2048 4096`` (CLI column: a fresh
+#: ``roughcontact solve --areal --mean-pressure 10`` per map; see README "Areal memory").
+MEMORY_BYTES_PER_NODE = {"free": 80.0, "periodic": 80.0}
 
 
 def memory_estimate(nx: int, ny: int, boundary: str) -> float:
