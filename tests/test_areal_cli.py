@@ -265,17 +265,17 @@ def test_single_profile_is_refused(cli, tmp_path):
 
 
 def test_memory_budget(cli, map64, tmp_path):
-    """Estimate = 170 MiB + 80 B x nx x ny (free): 64^2 needs 170.3125 MiB."""
+    """Estimate = 170 MiB + 90 B x nx x ny (free): 64^2 needs 170.35 MiB."""
     from roughcli.runs.areal import largest_square, memory_estimate
 
-    assert memory_estimate(NX, NY, "free") == pytest.approx(170 + 80 * 4096 / 2**20)
+    assert memory_estimate(NX, NY, "free") == pytest.approx(170 + 90 * 4096 / 2**20)
     assert memory_estimate(2048, 2048, "free") <= 2048  # the issue's 2048^2 in 2 GB
     assert largest_square(2048, "free") >= 2048
     _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "170.2"],
              "needs about 170 MiB, over the memory budget of 170 MiB: crop the map to at most "
-             "about 51 x 51 points")  # floor(sqrt(0.2 MiB / 80 B)) = floor(51.2)
+             "about 48 x 48 points")  # floor(sqrt(0.2 MiB / 90 B)) = floor(48.3)
     _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "170.25"],
-             "crop the map to at most about 57 x 57 points")  # sqrt(0.25 MiB / 80 B) = 57.2
+             "crop the map to at most about 53 x 53 points")  # sqrt(0.25 MiB / 90 B) = 53.97
     _solve(cli, map64, "--areal", "--mean-pressure", "10", "--memory-budget", "171",
            "-o", tmp_path / "ok.nc")
 

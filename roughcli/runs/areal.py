@@ -56,7 +56,7 @@ MEMORY_BASE_MIB = 170.0
 #: solver, the post-check and the result), fitted to the peak RSS of
 #: ``python benchmarks/areal_memory.py --sizes 1024 2048 4096`` (CLI column: a fresh
 #: ``roughcontact solve --areal --mean-pressure 10`` per map; see README "Areal memory").
-MEMORY_BYTES_PER_NODE = {"free": 80.0, "periodic": 80.0}
+MEMORY_BYTES_PER_NODE = {"free": 90.0, "periodic": 90.0}
 
 
 def memory_estimate(nx: int, ny: int, boundary: str) -> float:
