@@ -287,7 +287,9 @@ class Solver:
                        "largest initial interference (default: 1e-9).", attr="solver_tol")
     max_iter: int | None = param(None, "", "Iteration limit per section: fast counts contact-set "
                                  "updates (default 100), clarabel interior-point iterations "
-                                 "(default 200).")
+                                 "(default 200); with --areal, of the whole map solve: "
+                                 "Polonsky-Keer steps plus the polish's set updates and CG "
+                                 "steps, each about one FFT product (default 2000).")
     workers: int | None = param(
         None, "", "Processes for sections (default: 1 for small fast-solver jobs, else the "
         "machine's cores).",

@@ -231,9 +231,10 @@ def areal_sweep_attrs(prep, control: str, steps, solver: str, command_line: str 
                  else "n/a (displacement control)"),
         g0_mm="solved per step" if control == "load" else f"per step: {listed}",
         g0_rule="solved (load control)" if control == "load" else "given per step",
-        warm_start="each step starts from the previous step's pressure "
-                   "(solve_areal initial_pressure, no coarse-to-fine start); after a failed "
-                   "step the next starts cold",
+        warm_start="each step starts from the frozen-set linear prediction from the "
+                   "previous step (runs.areal_sweep.predict_areal_start, solve_areal "
+                   "initial_pressure, no coarse-to-fine start); after a failed step the "
+                   "next starts cold",
         stiffness_method="cell_area x 1' K_AA^-1 1 on the step's elastic contact nodes A "
                          "(0 < p < H; frozen set, exact; SPEC Sec. 12): Cholesky of K_AA up "
                          "to 3000 nodes, else PCG with K_AA by FFT and masking",
