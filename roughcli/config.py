@@ -85,6 +85,10 @@ SCHEMA = {
         "points": (int, "", 100),
         "friction": (float, "1", 0.0),
     },
+    # mixed-lubrication inputs of an areal sweep (roughcli.lubrication, SPEC Sec. 13)
+    "flow": {
+        "factors": (bool, "", False),  # flow factors phi_x, phi_y, phi_s per step
+    },
     "output": {
         "fields": (bool, "", False),
         "compress": (bool, "", False),

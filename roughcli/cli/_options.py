@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "parse_g0",
+__all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format", "problem_flags", "build_run_config", "progress_callback", "parse_g0", "FlowFactorsOpt",
            "SolverChoice", "DecimalChoice", "DecimalOpt", "LevelChoice", "FilterEndsChoice", "FormOpt", "LambdaCOpt", "LambdaSOpt",
            "FilterEndsOpt", "DespikeOpt", "StressOpt", "StressDepthOpt", "StressPointsOpt",
            "FrictionOpt", "BoundaryChoice", "MissingChoice",
@@ -122,6 +122,7 @@ ResampleOpt = Annotated[bool | None, typer.Option("--resample/--no-resample", he
 DecimalOpt = Annotated[DecimalChoice | None, typer.Option(help="Decimal mark of a text file: '.' or ',' ('0,123' = 0.123; columns then split by ';', tab or spaces). (default: detected; an ambiguous file is refused).", show_default=False)]
 LengthUnitOpt = Annotated[str | None, typer.Option(help="Unit of a line scan's x column (m, mm, um, nm), where the file does not say (default: read from the file).", show_default=False)]
 ChannelOpt = Annotated[str | None, typer.Option(help="Channel of a multi-channel file (DI, IBW, NID, .gwy): its name or index, as `info` lists them (default: the file's default height channel).", show_default=False)]
+FlowFactorsOpt = Annotated[bool | None, typer.Option("--flow-factors/--no-flow-factors", help="sweep --areal: pressure and shear flow factors phi_x, phi_y, phi_s of the solved gap per step and the percolation point (SPEC Sec. 13; default: off).", show_default=False)]
 CompressOpt = Annotated[bool | None, typer.Option("--compress/--no-compress", help="gzip-compress the NetCDF variables (default: no).", show_default=False)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
@@ -161,6 +162,7 @@ def problem_flags(*, g0, **values) -> dict:
         stress__enabled=v("stress"), stress__depth=v("stress_depth"),
         stress__points=v("stress_points"), stress__friction=v("friction"),
         output__fields=v("fields"), output__compress=v("compress"),
+        flow__factors=v("flow_factors"),
     )
 
 

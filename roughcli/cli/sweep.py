@@ -38,6 +38,7 @@ from roughcli.cli._options import (
     DespikeOpt,
     EveryOpt,
     FilterEndsOpt,
+    FlowFactorsOpt,
     FormOpt,
     HardnessOpt,
     HeightUnitOpt,
@@ -172,6 +173,7 @@ def sweep(
     resample: ResampleOpt = None,
     length_unit: LengthUnitOpt = None,
     compress: CompressOpt = None,
+    flow_factors: FlowFactorsOpt = None,
     fmt: Annotated[CurveFormat, typer.Option("--format", "-f", help="table (stderr), csv or json (stdout) summary of the curves.")] = CurveFormat.table,
     strict: Annotated[bool, typer.Option(help="Exit 1 if any step of any section failed.")] = False,
     quiet: QuietOpt = False,
@@ -187,6 +189,8 @@ def sweep(
     if not areal and (radius_y1 is not None or radius_y2 is not None):
         fail("--radius-y1/--radius-y2 are the y-z radii of the areal mode: add --areal, or "
              "drop them")
+    if not areal and flow_factors:
+        fail("--flow-factors needs the solved gap of the whole map: add --areal")
     if areal:
         if (mean_pressures is None) == (approaches is None):
             fail("give exactly one of --mean-pressures (MPa) and --approaches (mm) with --areal")
@@ -214,7 +218,7 @@ def sweep(
         length_unit=length_unit, fields=None, compress=compress, radius_y1=radius_y1,
         radius_y2=radius_y2, memory_budget=memory_budget, form=form, lambda_c=lambda_c,
         lambda_s=lambda_s, filter_ends=filter_ends, despike=despike, decimal=decimal,
-        channel=channel)
+        channel=channel, flow_factors=flow_factors)
     cfg = guarded(debug, build_run_config, config, flags, sections, every, all_sections)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,

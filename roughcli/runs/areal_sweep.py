@@ -151,9 +151,13 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
     y = np.arange(hm.ny) * hm.dy
-    records, sets = [], []
+    records, sets, flows = [], [], []
     start = None
     solver_name = "areal"
+    if cfg.get("flow.factors"):  # flow factors per step (SPEC Sec. 13)
+        from roughcli.results.flow import step_flow_factors, surface_sigma, with_flow_factors
+
+        sigma = surface_sigma(prep.heights)
     for j, value in enumerate(steps):
         kwargs = ({"force": float(value) * op.area} if control == "load"
                   else {"g0": float(value)})
@@ -174,6 +178,8 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
             record["stiffness"] = math.nan
             start = None  # after a failed step the next starts cold
             sets.append(None)
+        if cfg.get("flow.factors"):
+            flows.append(step_flow_factors(solution, hm.dx, hm.dy, sigma))
         records.append(record)
         if on_step_done:
             on_step_done(j + 1, steps.size, record)
@@ -186,6 +192,7 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
                               length=op.area, contact_modulus=prep.base.contact_modulus,
                               slope=slope)
     attrs = _sweep_attrs(prep, control, steps, solver_name, command_line)
-    return areal_sweep_dataset(steps, records, control=control, fd=fd, rms_slope=slope,
-                               kappa=kappa, kappa_points=points,
-                               capped=hardness is not None, attrs=attrs)
+    ds = areal_sweep_dataset(steps, records, control=control, fd=fd, rms_slope=slope,
+                             kappa=kappa, kappa_points=points,
+                             capped=hardness is not None, attrs=attrs)
+    return with_flow_factors(ds, flows, sigma) if cfg.get("flow.factors") else ds

@@ -1,0 +1,376 @@
+"""Patir-Cheng flow factors of a solved gap by a finite-volume Reynolds solve (SPEC Sec. 13).
+
+On the deformed gap g(x, y) >= 0 of a solved contact (0 on contact nodes), uniform grid
+(ny, nx) with spacing dx, dy:
+
+- pressure flow factor phi_x: div(g^3 grad p) = 0 with p = 1 on the inlet edge x = 0,
+  p = 0 on the outlet edge x = Lx = nx dx, periodic across (y); phi_x = (mean over y of
+  the flow -g^3 dp/dx) / (h^3 / Lx), h = mean gap with contacts counted as 0.
+  phi_y likewise with x and y swapped.
+- shear flow factor phi_s, the smooth face sliding at U along +x over the stationary
+  measured surface: div(g^3 grad p) = 6 mu U dg/dx, periodic in x and y;
+  q = < -g^3/(12 mu) dp/dx + U g / 2 >, phi_s = (2 q / U - h) / sigma.
+
+Discretisation. Cell-centred finite volumes, one cell per grid node, the gap constant in
+each cell. Each face joins two half-cells in series, so its conductance is the harmonic
+mean 2 c_a c_b / (c_a + c_b) of the cells' c = g^3, and the inlet/outlet faces are one
+half-cell (c dy / (dx / 2)). With this choice a profile that varies along the flow only
+gives the total resistance dx sum 1/g_i^3 = Lx <g^-3>, i.e. phi_x = 1 / (h^3 <g^-3>)
+exactly (SPEC's 1D limit); the arithmetic mean (c_a + c_b) / 2 would not (it is not the
+series resistance of the two half-cells), and the test of that limit fails with it. The
+Couette flux of a face is the exact series value of the two half-cells as well,
+K_f (g_a^-2 + g_b^-2) / 2 * U / 2, which makes the 1D shear limit
+q = (U/2) <g^-2>/<g^-3> exact too. Along striations every row is independent, so
+phi_x = <g^3> / h^3 holds for any face mean.
+
+Contact nodes (g = 0) carry no flow: every face touching one has zero conductance.
+Connected components of open cells (4-neighbours, through the periodic edges) are found
+with :func:`scipy.sparse.csgraph.connected_components`; in the pressure problem only the
+components joined to both inlet and outlet are solved (the others carry no flow and would
+make the matrix singular), and none at all means no percolation: phi = 0. In the periodic
+shear problem every component floats, so one node of each is pinned at p = 0.
+
+Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
+``method="direct"`` (default) is scipy's sparse LU (SuperLU with the COLAMD ordering),
+``method="amg"`` conjugate gradients preconditioned by pyamg's smoothed-aggregation
+multigrid (optional extra ``amg``). Measured on a 702 x 702 gap with 17 % contact
+(benchmarks/bench_flow.py, CPU seconds): phi_x 4.4 s direct against 7.3 s AMG-CG to
+rtol 1e-9, phi_s 6.5 s against 12.4 s: the high-contrast conductances g^3 near contacts
+cost AMG-CG 60-90 iterations, while COLAMD keeps SuperLU's fill moderate on the 5-point
+graph (the MMD orderings were 40 times slower than COLAMD at 128 x 128). After each
+solve a check independent of the solver compares the flow through the inlet and the
+outlet (pressure problems) or through every cross-section (shear problem) and raises
+:class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
+Nothing here prints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from roughcli.errors import MissingDependencyError, ParameterError, SolverError
+
+__all__ = ["FlowFactors", "flow_factors", "pressure_flow_factor", "shear_flow_factor",
+           "percolates", "patir_cheng", "percolation_point", "solved_gap",
+           "FLOW_BOUNDARY_CONDITIONS", "SHEAR_CONVENTION", "FLOW_DISCRETISATION",
+           "FLOW_METHODS", "BALANCE_RTOL"]
+
+#: The boundary conditions of the three Reynolds problems (recorded in the output).
+FLOW_BOUNDARY_CONDITIONS = (
+    "phi_x: p = 1 on the inlet edge x = 0, p = 0 on the outlet edge x = nx dx, periodic in y; "
+    "phi_y: p = 1 at y = 0, p = 0 at y = ny dy, periodic in x; phi_s: periodic in x and y "
+    "(equal pressure at inlet and outlet); contact nodes (gap 0) impermeable; fluid islands "
+    "not joined to both inlet and outlet carry no flow")
+#: The sliding convention of phi_s (Patir and Cheng 1979 move the roughness instead).
+SHEAR_CONVENTION = (
+    "smooth face sliding at U along +x over the stationary measured surface (SPEC Sec. 13): "
+    "div(g^3 grad p) = 6 mu U dg/dx, q = <-g^3/(12 mu) dp/dx + U g/2>, "
+    "phi_s = (2 q/U - h)/sigma; Patir and Cheng (1979) define phi_s with the roughness moving")
+#: How the equation is discretised (recorded in the output).
+FLOW_DISCRETISATION = (
+    "cell-centred finite volumes, gap constant per cell; face conductance the harmonic mean "
+    "of g^3 (two half-cells in series), inlet/outlet faces one half-cell; Couette flux of a "
+    "face the series value of its two half-cells; components by "
+    "scipy.sparse.csgraph.connected_components (4-neighbours, periodic across)")
+FLOW_METHODS = ("direct", "amg")
+#: Largest relative mismatch of the flows through inlet and outlet (or every cut).
+BALANCE_RTOL = 1e-6
+_CG_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class FlowFactors:
+    """Flow factors of one gap field."""
+
+    phi_x: float            # pressure flow factor along x [1]
+    phi_y: float            # pressure flow factor along y [1]
+    phi_s: float            # shear flow factor, smooth face sliding along +x [1]
+    mean_gap: float         # h [mm], contacts counted as 0
+    sigma: float            # Sq of the solved surface [mm]
+    contact_fraction: float  # share of nodes with g = 0 [1]
+    percolates_x: bool      # an open path joins x = 0 and x = Lx
+    percolates_y: bool
+    method: str             # linear solver: amg or direct
+
+
+def solved_gap(final_gap, contact) -> np.ndarray:
+    """The gap field for the flow: the solved final gap, 0 on contact nodes, clipped at 0.
+
+    The contact solver leaves |e| <= tol on contact nodes and may leave round-off below 0
+    elsewhere; both become exactly 0 (impermeable) or non-negative.
+    """
+    g = np.array(final_gap, dtype=float)
+    g[np.asarray(contact, dtype=bool)] = 0.0
+    return np.maximum(g, 0.0)
+
+
+def _check(gap, dx, dy, method) -> np.ndarray:
+    g = np.asarray(gap, dtype=float)
+    if g.ndim != 2 or min(g.shape) < 1:
+        raise ParameterError(f"`gap` must be a 2-D (ny, nx) array, got shape {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise ParameterError("`gap` has NaN or Inf values: give the solved gap of a "
+                             "successful step")
+    if np.any(g < 0):
+        raise ParameterError(f"`gap` must be >= 0 (0 on contact nodes), got min {g.min():.6g}; "
+                             f"use solved_gap(final_gap, contact)")
+    for name, v in (("dx", dx), ("dy", dy)):
+        if not (math.isfinite(v) and v > 0):
+            raise ParameterError(f"`{name}` must be a positive spacing in mm, got {v!r}")
+    if method not in FLOW_METHODS:
+        raise ParameterError(f"`method` must be one of {', '.join(FLOW_METHODS)}, "
+                             f"got {method!r}")
+    return g
+
+
+def _face(ga, gb):
+    """Harmonic-mean conductance of g^3 and the series Couette gap of two half-cells.
+
+    Returns (K, G) with K = 2 ca cb / (ca + cb), ca = ga^3, and the effective Couette gap
+    G = (ga^-2 + gb^-2) / (ga^-3 + gb^-3) = K (ga^-2 + gb^-2) / 2 (the face's Couette
+    flux is U G / 2); both 0 where either cell is closed.
+    """
+    ca, cb = ga**3, gb**3
+    s = ca + cb
+    pos = (ga > 0) & (gb > 0)
+    k = np.zeros_like(s)
+    k[pos] = 2.0 * ca[pos] * cb[pos] / s[pos]
+    ks = np.zeros_like(s)
+    ks[pos] = ga[pos] * gb[pos] * (ga[pos]**2 + gb[pos]**2) / s[pos]
+    return k, ks
+
+
+def _graph(tx, ty, ny, nx, periodic_x):
+    """Symmetric weight matrix W of the cell graph (faces with positive conductance).
+
+    ``tx`` (ny, nx or nx-1) joins (j, i) and (j, i+1 mod nx); ``ty`` (ny, nx) joins (j, i)
+    and (j+1 mod ny, i).
+    """
+    import scipy.sparse as sp
+
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    a = [idx[:, :tx.shape[1]].ravel(), idx.ravel()]
+    b = [np.roll(idx, -1, axis=1)[:, :tx.shape[1]].ravel(), np.roll(idx, -1, axis=0).ravel()]
+    w = [tx.ravel(), ty.ravel()]
+    if not periodic_x:
+        assert tx.shape[1] == nx - 1
+    a, b, w = np.concatenate(a), np.concatenate(b), np.concatenate(w)
+    keep = (w > 0) & (a != b)  # a single row or column: the periodic face joins a cell to itself
+    a, b, w = a[keep], b[keep], w[keep]
+    n = ny * nx
+    upper = sp.coo_matrix((w, (a, b)), shape=(n, n))
+    return (upper + upper.T).tocsr()
+
+
+def _laplacian(weights, nodes):
+    """L = D - W restricted to ``nodes`` (bool mask), CSR."""
+    import scipy.sparse as sp
+
+    sub = weights[nodes][:, nodes]
+    degree = np.asarray(weights[nodes].sum(axis=1)).ravel()  # edges leave no component
+    return (sp.diags(degree) - sub).tocsr()
+
+
+def _solve(matrix, rhs, method):
+    if matrix.shape[0] == 0:
+        return np.zeros(0)
+    if method == "direct":
+        from scipy.sparse.linalg import splu
+
+        return splu(matrix.tocsc(), permc_spec="COLAMD").solve(rhs)
+    try:
+        import pyamg
+    except ImportError:
+        raise MissingDependencyError(
+            "flow factors with method='amg' need pyamg: pip install 'roughcontact[amg]', "
+            "or use method='direct'") from None
+    from scipy.sparse.linalg import cg
+
+    # Jacobi scaling first: the conductances g^3 span many decades near contacts
+    d = 1.0 / np.sqrt(matrix.diagonal())
+    import scipy.sparse as sp
+
+    scaled = (sp.diags(d) @ matrix @ sp.diags(d)).tocsr()
+    ml = pyamg.smoothed_aggregation_solver(scaled, symmetry="symmetric")
+    y, info = cg(scaled, rhs * d, rtol=_CG_RTOL, maxiter=2000,
+                 M=ml.aspreconditioner(cycle="V"))
+    if info != 0:
+        raise SolverError(f"flow factors: AMG-preconditioned CG did not converge in 2000 "
+                          f"iterations (info {info}); retry with method='direct'")
+    return y * d
+
+
+def _components(weights):
+    from scipy.sparse.csgraph import connected_components
+
+    return connected_components(weights, directed=False)[1]
+
+
+def _pressure_x(g, dx, dy, method):
+    """phi along axis 1 of ``g`` (normalised so that h = 1); 0 without percolation."""
+    ny, nx = g.shape
+    kx, _ = _face(g[:, :-1], g[:, 1:])
+    ky, _ = _face(g, np.roll(g, -1, axis=0))
+    weights = _graph(kx * (dy / dx), ky * (dx / dy), ny, nx, periodic_x=False)
+    labels = _components(weights).reshape(ny, nx)
+    tin = g[:, 0] ** 3 * (dy / (0.5 * dx))
+    tout = g[:, -1] ** 3 * (dy / (0.5 * dx))
+    joined = np.intersect1d(labels[:, 0][tin > 0], labels[:, -1][tout > 0])
+    if joined.size == 0:
+        return 0.0, False
+    active = np.isin(labels, joined)
+    bin_, bout = np.zeros((ny, nx)), np.zeros((ny, nx))
+    bin_[:, 0], bout[:, -1] = tin, tout
+    mask = active.ravel()
+    import scipy.sparse as sp
+
+    matrix = _laplacian(weights, mask) + sp.diags((bin_ + bout).ravel()[mask])
+    p = np.zeros(ny * nx)
+    p[mask] = _solve(matrix.tocsr(), bin_.ravel()[mask], method)
+    p = p.reshape(ny, nx)
+    q_in = float(np.sum(tin[active[:, 0]] * (1.0 - p[active[:, 0], 0])))
+    q_out = float(np.sum(tout[active[:, -1]] * p[active[:, -1], -1]))
+    if not abs(q_in - q_out) <= BALANCE_RTOL * max(abs(q_in), abs(q_out)):
+        raise SolverError(f"flow factors: inlet flow {q_in:.9g} and outlet flow {q_out:.9g} "
+                          f"differ by more than {BALANCE_RTOL:g} (linear solve not converged)")
+    q = 0.5 * (q_in + q_out) / (ny * dy)  # mean over y of the flow per unit width
+    return q * (nx * dx), True  # / (h^3 / Lx) with h = 1
+
+
+def _normalised(g):
+    h = float(np.mean(g))
+    return h, (g / h if h > 0 else g)
+
+
+def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
+                         method: str = "direct") -> float:
+    """Pressure flow factor phi_x (``direction="x"``) or phi_y of the gap field.
+
+    Parameters
+    ----------
+    gap : ndarray, shape (ny, nx) [mm]
+        g >= 0, 0 on contact nodes (see :func:`solved_gap`).
+    dx, dy : float [mm]
+        Grid spacing along x (axis 1) and y (axis 0).
+    direction : "x" or "y"
+        Flow direction; the other one is periodic.
+    method : "direct" or "amg"
+        Linear solver (see the module docstring).
+
+    Returns
+    -------
+    float
+        phi [1]; 0 when no open path joins inlet and outlet (percolation).
+    """
+    g = _check(gap, dx, dy, method)
+    if direction not in ("x", "y"):
+        raise ParameterError(f"`direction` must be 'x' or 'y', got {direction!r}")
+    h, gn = _normalised(g)
+    if h == 0:
+        return 0.0
+    if direction == "y":
+        gn, dx, dy = gn.T, dy, dx
+    return _pressure_x(np.ascontiguousarray(gn), dx, dy, method)[0]
+
+
+def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
+                      method: str = "direct") -> float:
+    """Shear flow factor phi_s (smooth face sliding along +x over the stationary surface).
+
+    ``sigma`` [mm] is Sq of the solved surface. Returns (2 q / U - h) / sigma [1].
+    """
+    g = _check(gap, dx, dy, method)
+    if not (math.isfinite(sigma) and sigma > 0):
+        raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
+    h, gn = _normalised(g)
+    if h == 0:
+        return 0.0
+    ny, nx = gn.shape
+    kx, ksx = _face(gn, np.roll(gn, -1, axis=1))   # face (j, i+1/2), periodic
+    ky, _ = _face(gn, np.roll(gn, -1, axis=0))
+    tx = kx * (dy / dx)
+    couette = 0.5 * ksx * dy                       # U G / 2 through the face, U = 1
+    weights = _graph(tx if nx > 1 else np.zeros((ny, nx)), ky * (dx / dy), ny, nx,
+                     periodic_x=True)
+    labels = _components(weights)
+    open_ = (gn > 0).ravel()
+    # one pinned node (p = 0) per component of open cells; closed cells are not unknowns
+    first = np.unique(labels[open_], return_index=True)[1]
+    pinned = np.zeros(ny * nx, dtype=bool)
+    pinned[np.flatnonzero(open_)[first]] = True
+    free = open_ & ~pinned
+    # cell balance: (L p)_i = C_{i-1/2} - C_{i+1/2}
+    rhs = (np.roll(couette, 1, axis=1) - couette).ravel()
+    p = np.zeros(ny * nx)
+    p[free] = _solve(_laplacian(weights, free), rhs[free], method)
+    p = p.reshape(ny, nx)
+    flux = tx * (p - np.roll(p, -1, axis=1)) + couette  # through face (j, i+1/2), +x
+    cuts = flux.sum(axis=0)                             # every cross-section, same total
+    scale = max(float(np.abs(cuts).max()), float(np.abs(couette).sum(axis=0).max()))
+    if scale > 0 and float(np.ptp(cuts)) > BALANCE_RTOL * scale:
+        raise SolverError(f"flow factors: the shear flow through the cross-sections varies "
+                          f"by {float(np.ptp(cuts)) / scale:.3g} (> {BALANCE_RTOL:g}; linear "
+                          f"solve not converged)")
+    q = float(cuts.mean()) / (ny * dy)  # mean flow per unit width, in units of U h
+    return h * (2.0 * q - 1.0) / sigma
+
+
+def percolates(gap, direction: str = "x") -> bool:
+    """True when open cells (g > 0, 4-neighbours, periodic across) join the two edges.
+
+    ``direction="x"``: the edges x = 0 and x = Lx (periodic in y); "y" likewise.
+    """
+    g = np.asarray(gap, dtype=float)
+    if direction not in ("x", "y"):
+        raise ParameterError(f"`direction` must be 'x' or 'y', got {direction!r}")
+    if direction == "y":
+        g = g.T
+    ny, nx = g.shape
+    o = (g > 0).astype(float)
+    weights = _graph(o[:, :-1] * o[:, 1:], o * np.roll(o, -1, axis=0), ny, nx,
+                     periodic_x=False)
+    labels = _components(weights).reshape(ny, nx)
+    return bool(np.intersect1d(labels[:, 0][g[:, 0] > 0], labels[:, -1][g[:, -1] > 0]).size)
+
+
+def flow_factors(gap, dx: float, dy: float, sigma: float, *,
+                 method: str = "direct") -> FlowFactors:
+    """phi_x, phi_y and phi_s of one gap field (see the module docstring).
+
+    Parameters
+    ----------
+    gap : ndarray, shape (ny, nx) [mm]
+        The solved gap, >= 0 and 0 on contact nodes (:func:`solved_gap`).
+    dx, dy : float [mm]
+        Grid spacing.
+    sigma : float [mm]
+        Sq of the solved surface (composite for two measured surfaces).
+    method : "direct" (default) or "amg"
+    """
+    g = _check(gap, dx, dy, method)
+    if not (math.isfinite(sigma) and sigma > 0):
+        raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
+    phi_x = pressure_flow_factor(g, dx, dy, direction="x", method=method)
+    phi_y = pressure_flow_factor(g, dx, dy, direction="y", method=method)
+    phi_s = shear_flow_factor(g, dx, dy, sigma, method=method)
+    return FlowFactors(phi_x=phi_x, phi_y=phi_y, phi_s=phi_s, mean_gap=float(np.mean(g)),
+                       sigma=float(sigma), contact_fraction=float(np.mean(g == 0)),
+                       percolates_x=phi_x > 0, percolates_y=phi_y > 0, method=method)
+
+
+def patir_cheng(h_over_sigma):
+    """Patir and Cheng's (1978) isotropic fit phi = 1 - 0.9 exp(-0.56 h/sigma) (SPEC 13)."""
+    return 1.0 - 0.9 * np.exp(-0.56 * np.asarray(h_over_sigma, dtype=float))
+
+
+def percolation_point(phi_x, phi_y) -> int:
+    """Index of the first step where phi_x or phi_y is zero; -1 if the flow never stops.
+
+    NaN (a failed step) counts as not zero.
+    """
+    px, py = np.asarray(phi_x, dtype=float), np.asarray(phi_y, dtype=float)
+    stopped = np.flatnonzero((px == 0) | (py == 0))
+    return int(stopped[0]) if stopped.size else -1
