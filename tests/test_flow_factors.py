@@ -279,6 +279,16 @@ def test_cli_areal_sweep_with_flow_factors(tmp_path, monkeypatch):
                                    ds["mean_gap"].values / float(ds["flow_sigma"]), rtol=1e-6)
         assert "x = 0" in ds.attrs["flow_factor_boundary_conditions"]
         assert "stationary measured surface" in ds.attrs["flow_factor_shear_convention"]
+        expected = (f"percolation: step {k} (mean pressure "
+                    f"{float(ds['mean_pressure'].values[k]):.4g} MPa), contact fraction "
+                    f"{float(ds['contact_fraction'].values[k]):.4f}")
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc")])
+    assert res.exit_code == 0, stderr_of(res)
+    assert expected in " ".join(stderr_of(res).split())
+    res = runner.invoke(app, ["plot", str(tmp_path / "m.sweep.nc")])
+    assert res.exit_code == 0, stderr_of(res)
+    assert (tmp_path / "m.sweep.png").stat().st_size > 0
+    assert (tmp_path / "m.sweep.flow.png").stat().st_size > 0
     res = runner.invoke(app, ["sweep", str(src), "--loads", "1,2", "--flow-factors"])
     assert res.exit_code == 2
     assert "--flow-factors needs the solved gap of the whole map: add --areal" in stderr_of(res)

@@ -80,7 +80,20 @@ def plot(
             return von_mises_figure(ds, select_section(ds, section))
         return section_figure(ds, section, absolute=absolute)
 
+    from roughcli.results.flow import has_flow_factors
+
+    flow_out = None
+    if is_sweep(ds) and has_flow_factors(ds):  # a second figure: the flow factors
+        from roughcli.plots.lubrication import flow_factor_figure, flow_figure_path
+
+        flow_out = flow_figure_path(out)
+        guarded(debug, check_figure_path, flow_out, overwrite)
     fig = guarded(debug, _figure)
     written = guarded(debug, save_figure, fig, out, dpi=dpi, overwrite=overwrite)
     if not quiet:
         stderr_console().print(f"wrote {written}", markup=False)
+    if flow_out is not None:
+        written = guarded(debug, save_figure, guarded(debug, flow_factor_figure, ds), flow_out,
+                          dpi=dpi, overwrite=overwrite)
+        if not quiet:
+            stderr_console().print(f"wrote {written}", markup=False)

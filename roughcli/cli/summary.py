@@ -39,6 +39,10 @@ def summary(
 
         console = stderr_console()
         print_curves(ds, CurveFormat(fmt.value), console)
+        from roughcli.results.flow import has_flow_factors, percolation_text
+
+        if fmt == OutputFormat.table and has_flow_factors(ds):
+            console.print(percolation_text(ds), markup=False, soft_wrap=True)
         if fmt == OutputFormat.table:
             console.print(parameters_table(ds))
         return

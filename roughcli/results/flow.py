@@ -23,7 +23,7 @@ from roughcli.lubrication.flow import (
 )
 
 __all__ = ["FLOW_ATTRS", "FLOW_STEP_FIELDS", "step_flow_factors", "with_flow_factors",
-           "surface_sigma", "has_flow_factors"]
+           "surface_sigma", "has_flow_factors", "percolation_text"]
 
 #: name -> (units, long_name)
 FLOW_ATTRS = {
@@ -90,3 +90,18 @@ def has_flow_factors(ds) -> bool:
 def _attrs(name):
     units, long_name = FLOW_ATTRS[name]
     return {"units": units, "long_name": long_name}
+
+
+def percolation_text(ds) -> str:
+    """One line on the percolation point of an areal sweep with flow factors."""
+    k = int(ds["percolation_step"])
+    if k < 0:
+        return (f"percolation: the flow never stops over the {ds.sizes['step']} steps "
+                f"(phi_x and phi_y > 0 up to contact fraction "
+                f"{float(np.nanmax(ds['contact_fraction'].values)):.4f})")
+    where = (f"mean pressure {float(ds['mean_pressure'].values[k]):.4g} MPa"
+             if "mean_pressure" in ds.variables else f"g0 {float(ds['g0'].values[k]):.4g} mm")
+    return (f"percolation: step {k} ({where}), contact fraction "
+            f"{float(ds['percolation_contact_fraction']):.4f}, h/sigma "
+            f"{float(ds['flow_h_over_sigma'].values[k]):.4g}: the first step where phi_x or "
+            f"phi_y is zero")

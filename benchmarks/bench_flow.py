@@ -1,0 +1,88 @@
+"""Flow-factor benchmark (SPEC Sec. 13): one 702 x 702 step and a 12-step areal sweep.
+
+On sample_data/liner.h5 (702 x 702, 0.8 mm, Sq 0.45 um), steel on steel, flat counter-body,
+free boundary, --form plane:
+
+1. one step at 20 MPa solved by the areal solver, then the flow factors of its solved gap
+   (phi_x, phi_y and phi_s: three sparse solves) with method="direct" (SuperLU, COLAMD)
+   and method="amg" (pyamg smoothed aggregation + CG), wall and CPU seconds each;
+2. ``run_areal_sweep`` over 12 mean pressures 1-200 MPa (log-spaced) with flow.factors on,
+   wall and CPU seconds of the whole sweep; also without flow factors, for the difference.
+
+Each line prints wall and CPU time (``time.process_time``: the machine is shared, wall
+time follows the load) and the process's peak RSS so far (ru_maxrss). Goals (issue 21):
+one step's flow factors < 5 s, the 12-step sweep with flow factors < 2 min.
+
+Run from the repository root (PYTHONPATH=. puts this checkout's roughcli first):
+
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --no-sweep   # step only
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one BLAS thread, as the CLI runs (before numpy)
+
+import numpy as np  # noqa: E402
+
+from roughcli.config import build_config  # noqa: E402
+from roughcli.lubrication.flow import flow_factors, solved_gap  # noqa: E402
+from roughcli.results.flow import surface_sigma  # noqa: E402
+
+LINER = "sample_data/liner.h5"
+
+
+def _rss_mib():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _timed(fn, *args, **kwargs):
+    w, c = time.perf_counter(), time.process_time()
+    out = fn(*args, **kwargs)
+    return out, time.perf_counter() - w, time.process_time() - c
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--no-sweep", action="store_true", help="only the one-step timing")
+    args = ap.parse_args()
+    from roughcli.contact.areal import ArealOperator
+    from roughcli.runs.areal import prepare_areal
+    from roughcli.runs.areal_sweep import run_areal_sweep
+    from roughcli.solvers.areal import solve_areal
+
+    cfg = build_config(None, loading__mean_pressure=20.0, loading__g0=None)
+    prep = prepare_areal(LINER, cfg)
+    hm = prep.base.heightmap
+    op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
+    sol, w, c = _timed(solve_areal, op, prep.gap, force=20.0 * op.area)
+    g = solved_gap(sol.final_gap, sol.contact)
+    sigma = surface_sigma(prep.heights)
+    print(f"liner {hm.ny} x {hm.nx}, 20 MPa: contact {sol.contact.mean():.4f}, "
+          f"h/sigma {g.mean() / sigma:.3f}; contact solve wall {w:.2f} s, cpu {c:.2f} s, "
+          f"peak RSS {_rss_mib():.0f} MiB", flush=True)
+    for method in ("direct", "amg"):
+        ff, w, c = _timed(flow_factors, g, hm.dx, hm.dy, sigma, method=method)
+        print(f"flow factors, one step, {method:6s}: wall {w:6.2f} s, cpu {c:6.2f} s "
+              f"(phi_x {ff.phi_x:.6f}, phi_y {ff.phi_y:.6f}, phi_s {ff.phi_s:.6f}); "
+              f"peak RSS {_rss_mib():.0f} MiB", flush=True)
+    if args.no_sweep:
+        return
+    pressures = np.geomspace(1.0, 200.0, 12)
+    for flow in (False, True):
+        ds, w, c = _timed(run_areal_sweep, LINER, build_config(None, flow__factors=flow),
+                          mean_pressures=pressures)
+        extra = (f"; percolation step {int(ds['percolation_step'])}" if flow else "")
+        print(f"12-step areal sweep 1-200 MPa, flow factors {'on ' if flow else 'off'}: "
+              f"wall {w:6.1f} s, cpu {c:6.1f} s; peak RSS {_rss_mib():.0f} MiB{extra}",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
