@@ -31,13 +31,15 @@ make the matrix singular), and none at all means no percolation: phi = 0. In the
 shear problem every component floats, so one node of each is pinned at p = 0.
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="direct"`` (default) is scipy's sparse LU (SuperLU with the COLAMD ordering),
-``method="amg"`` conjugate gradients preconditioned by pyamg's smoothed-aggregation
-multigrid (optional extra ``amg``). Measured on a 702 x 702 gap with 17 % contact
-(benchmarks/bench_flow.py, CPU seconds): phi_x 4.4 s direct against 7.3 s AMG-CG to
-rtol 1e-9, phi_s 6.5 s against 12.4 s: the high-contrast conductances g^3 near contacts
-cost AMG-CG 60-90 iterations, while COLAMD keeps SuperLU's fill moderate on the 5-point
-graph (the MMD orderings were 40 times slower than COLAMD at 128 x 128). After each
+``method="direct"`` (default) is scipy's sparse LU (SuperLU, minimum-degree ordering
+of A' + A, no pivoting: the matrices are SPD), ``method="amg"`` conjugate gradients
+preconditioned by pyamg's smoothed-aggregation multigrid (optional extra ``amg``).
+Measured (CPU seconds, one BLAS thread, on this shared 2-core machine): on a 702 x 702
+gap with 17 % contact, one pressure solve took 7.3 s with AMG-CG to rtol 1e-9 (60-90
+iterations: the conductances g^3 span decades near contacts) against 4.4 s for SuperLU
+with its COLAMD ordering; on a nearly open 702 x 702 gap SuperLU took 12.2 s with COLAMD
+(1.0e8 factor entries) and 3.3 s with the symmetric ordering and no pivoting (3.6e7).
+benchmarks/bench_flow.py measures both methods on the liner. After each
 solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
@@ -180,7 +182,10 @@ def _solve(matrix, rhs, method):
     if method == "direct":
         from scipy.sparse.linalg import splu
 
-        return splu(matrix.tocsc(), permc_spec="COLAMD").solve(rhs)
+        # symmetric positive definite: no pivoting needed, so the symmetric minimum-degree
+        # ordering of A' + A keeps its fill (with pivoting on, SuperLU's default, it does not)
+        return splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                    diag_pivot_thresh=0.0).solve(rhs)
     try:
         import pyamg
     except ImportError:
