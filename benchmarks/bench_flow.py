@@ -4,8 +4,9 @@ On sample_data/liner.h5 (702 x 702, 0.8 mm, Sq 0.45 um), steel on steel, flat co
 free boundary, --form plane:
 
 1. one step at 20 MPa solved by the areal solver, then the flow factors of its solved gap
-   (phi_x, phi_y and phi_s: three sparse solves) with method="direct" (SuperLU, COLAMD)
-   and method="amg" (pyamg smoothed aggregation + CG), wall and CPU seconds each;
+   (phi_x, phi_y and phi_s: three sparse solves) with method="amg" (pyamg smoothed
+   aggregation + CG, the default), and with --direct also method="direct" (SuperLU; its
+   fill on this gap makes it minutes and GBs: see roughcli/lubrication/flow.py);
 2. ``run_areal_sweep`` over 12 mean pressures 1-200 MPa (log-spaced) with flow.factors on,
    wall and CPU seconds of the whole sweep; also without flow factors, for the difference.
 
@@ -17,6 +18,7 @@ Run from the repository root (PYTHONPATH=. puts this checkout's roughcli first):
 
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --no-sweep   # step only
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --direct     # + SuperLU
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ def _timed(fn, *args, **kwargs):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-sweep", action="store_true", help="only the one-step timing")
+    ap.add_argument("--direct", action="store_true", help="also time method='direct'")
     args = ap.parse_args()
     from roughcli.contact.areal import ArealOperator
     from roughcli.runs.areal import prepare_areal
@@ -67,7 +70,7 @@ def main():
     print(f"liner {hm.ny} x {hm.nx}, 20 MPa: contact {sol.contact.mean():.4f}, "
           f"h/sigma {g.mean() / sigma:.3f}; contact solve wall {w:.2f} s, cpu {c:.2f} s, "
           f"peak RSS {_rss_mib():.0f} MiB", flush=True)
-    for method in ("direct", "amg"):
+    for method in ("amg", "direct") if args.direct else ("amg",):
         ff, w, c = _timed(flow_factors, g, hm.dx, hm.dy, sigma, method=method)
         print(f"flow factors, one step, {method:6s}: wall {w:6.2f} s, cpu {c:6.2f} s "
               f"(phi_x {ff.phi_x:.6f}, phi_y {ff.phi_y:.6f}, phi_s {ff.phi_s:.6f}); "

@@ -192,6 +192,7 @@ def _self_affine(n, seed, hurst=0.8, short=0.125, rolloff=4):
     return z / z.std()
 
 
+@pytest.mark.slow  # 80 contact solves at 128 x 128: ~18 s on a quiet machine
 def test_flow_stops_near_0_42_contact_on_the_solved_elastic_contact():
     """Dapp et al. 2012: the elastic contact of isotropic self-affine surfaces percolates at
     a relative contact area of 0.424. The contact here is solved (periodic, load control);
@@ -238,7 +239,7 @@ def test_bad_input():
         pressure_flow_factor(g * np.nan, 1.0, 1.0)
     with pytest.raises(ParameterError, match="`dx` must be a positive spacing in mm"):
         pressure_flow_factor(g, 0.0, 1.0)
-    with pytest.raises(ParameterError, match="`method` must be one of direct, amg"):
+    with pytest.raises(ParameterError, match="`method` must be one of amg, direct"):
         pressure_flow_factor(g, 1.0, 1.0, method="lu")
     with pytest.raises(ParameterError, match="`direction` must be 'x' or 'y'"):
         pressure_flow_factor(g, 1.0, 1.0, direction="z")

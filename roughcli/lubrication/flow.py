@@ -31,15 +31,16 @@ make the matrix singular), and none at all means no percolation: phi = 0. In the
 shear problem every component floats, so one node of each is pinned at p = 0.
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="direct"`` (default) is scipy's sparse LU (SuperLU, minimum-degree ordering
-of A' + A, no pivoting: the matrices are SPD), ``method="amg"`` conjugate gradients
-preconditioned by pyamg's smoothed-aggregation multigrid (optional extra ``amg``).
-Measured (CPU seconds, one BLAS thread, on this shared 2-core machine): on a 702 x 702
-gap with 17 % contact, one pressure solve took 7.3 s with AMG-CG to rtol 1e-9 (60-90
-iterations: the conductances g^3 span decades near contacts) against 4.4 s for SuperLU
-with its COLAMD ordering; on a nearly open 702 x 702 gap SuperLU took 12.2 s with COLAMD
-(1.0e8 factor entries) and 3.3 s with the symmetric ordering and no pivoting (3.6e7).
-benchmarks/bench_flow.py measures both methods on the liner. After each
+``method="amg"`` (default) is conjugate gradients to rtol 1e-9 preconditioned by pyamg's
+smoothed-aggregation multigrid (after a symmetric Jacobi scaling), ``method="direct"``
+scipy's sparse LU (SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD).
+Measured (CPU seconds, one BLAS thread, this shared 2-core machine): phi_x of the liner
+sample's solved gap at 20 MPa (0.7 % contact), its first 200 x 200 / 350 x 350 nodes:
+AMG-CG 0.7 / 2.4 s, SuperLU 4.0 / 42.4 s (the direct fill grows far faster than the
+grid), so AMG is the default. On synthetic gaps SuperLU can win (702 x 702, 17 %
+contact: 4.4 s with COLAMD against 7.3 s AMG-CG, which needs 60-90 iterations where g^3
+spans decades near contacts), hence the choice stays open. benchmarks/bench_flow.py
+measures both on the liner. After each
 solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
@@ -77,7 +78,7 @@ FLOW_DISCRETISATION = (
     "of g^3 (two half-cells in series), inlet/outlet faces one half-cell; Couette flux of a "
     "face the series value of its two half-cells; components by "
     "scipy.sparse.csgraph.connected_components (4-neighbours, periodic across)")
-FLOW_METHODS = ("direct", "amg")
+FLOW_METHODS = ("amg", "direct")
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
 _CG_RTOL = 1e-9
@@ -190,8 +191,8 @@ def _solve(matrix, rhs, method):
         import pyamg
     except ImportError:
         raise MissingDependencyError(
-            "flow factors with method='amg' need pyamg: pip install 'roughcontact[amg]', "
-            "or use method='direct'") from None
+            "flow factors with method='amg' need pyamg (a dependency of roughcontact): "
+            "pip install pyamg, or use method='direct'") from None
     from scipy.sparse.linalg import cg
 
     # Jacobi scaling first: the conductances g^3 span many decades near contacts
@@ -251,7 +252,7 @@ def _normalised(g):
 
 
 def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
-                         method: str = "direct") -> float:
+                         method: str = "amg") -> float:
     """Pressure flow factor phi_x (``direction="x"``) or phi_y of the gap field.
 
     Parameters
@@ -262,7 +263,7 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
         Grid spacing along x (axis 1) and y (axis 0).
     direction : "x" or "y"
         Flow direction; the other one is periodic.
-    method : "direct" or "amg"
+    method : "amg" (default) or "direct"
         Linear solver (see the module docstring).
 
     Returns
@@ -282,7 +283,7 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
 
 
 def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
-                      method: str = "direct") -> float:
+                      method: str = "amg") -> float:
     """Shear flow factor phi_s (smooth face sliding along +x over the stationary surface).
 
     ``sigma`` [mm] is Sq of the solved surface. Returns (2 q / U - h) / sigma [1].
@@ -342,7 +343,7 @@ def percolates(gap, direction: str = "x") -> bool:
 
 
 def flow_factors(gap, dx: float, dy: float, sigma: float, *,
-                 method: str = "direct") -> FlowFactors:
+                 method: str = "amg") -> FlowFactors:
     """phi_x, phi_y and phi_s of one gap field (see the module docstring).
 
     Parameters
@@ -353,7 +354,7 @@ def flow_factors(gap, dx: float, dy: float, sigma: float, *,
         Grid spacing.
     sigma : float [mm]
         Sq of the solved surface (composite for two measured surfaces).
-    method : "direct" (default) or "amg"
+    method : "amg" (default) or "direct"
     """
     g = _check(gap, dx, dy, method)
     if not (math.isfinite(sigma) and sigma > 0):

@@ -76,8 +76,8 @@ def with_flow_factors(ds, records: list[dict], sigma: float):
         flow_factor_boundary_conditions=FLOW_BOUNDARY_CONDITIONS,
         flow_factor_shear_convention=SHEAR_CONVENTION,
         flow_factor_discretisation=FLOW_DISCRETISATION,
-        flow_factor_solver="scipy.sparse.linalg.splu (SuperLU, MMD_AT_PLUS_A ordering, no "
-                           "pivoting: SPD); flows through inlet and outlet (phi_s: every "
+        flow_factor_solver="conjugate gradients (rtol 1e-9) preconditioned by pyamg smoothed "
+                           "aggregation; flows through inlet and outlet (phi_s: every "
                            "cross-section) agree to 1e-6",
     )
     return out
