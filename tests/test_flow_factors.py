@@ -293,3 +293,14 @@ def test_cli_areal_sweep_with_flow_factors(tmp_path, monkeypatch):
     res = runner.invoke(app, ["sweep", str(src), "--loads", "1,2", "--flow-factors"])
     assert res.exit_code == 2
     assert "--flow-factors needs the solved gap of the whole map: add --areal" in stderr_of(res)
+
+
+def test_flow_figure_refuses_a_file_without_flow_factors():
+    import xarray as xr
+
+    from roughcli.errors import InputFormatError
+    from roughcli.plots.lubrication import flow_factor_figure
+
+    with pytest.raises(InputFormatError, match="no flow factors in this file: run sweep "
+                                               "--areal with --flow-factors"):
+        flow_factor_figure(xr.Dataset({"force": ("step", [1.0])}))
