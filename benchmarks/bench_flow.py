@@ -19,6 +19,8 @@ Run from the repository root (PYTHONPATH=. puts this checkout's roughcli first):
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --no-sweep   # step only
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --direct     # + SuperLU
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --direct --crop 350 --no-sweep
+        # both methods on the first 350 x 350 nodes of the step's solved gap
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-sweep", action="store_true", help="only the one-step timing")
     ap.add_argument("--direct", action="store_true", help="also time method='direct'")
+    ap.add_argument("--crop", type=int, default=None,
+                    help="flow factors of the first N x N nodes of the solved gap only")
     args = ap.parse_args()
     from roughcli.contact.areal import ArealOperator
     from roughcli.runs.areal import prepare_areal
@@ -67,6 +71,9 @@ def main():
     sol, w, c = _timed(solve_areal, op, prep.gap, force=20.0 * op.area)
     g = solved_gap(sol.final_gap, sol.contact)
     sigma = surface_sigma(prep.heights)
+    if args.crop:
+        g = g[:args.crop, :args.crop]
+        print(f"flow factors of the first {g.shape[0]} x {g.shape[1]} nodes", flush=True)
     print(f"liner {hm.ny} x {hm.nx}, 20 MPa: contact {sol.contact.mean():.4f}, "
           f"h/sigma {g.mean() / sigma:.3f}; contact solve wall {w:.2f} s, cpu {c:.2f} s, "
           f"peak RSS {_rss_mib():.0f} MiB", flush=True)
