@@ -34,13 +34,13 @@ Linear solver. The reduced matrices are symmetric positive definite graph Laplac
 ``method="amg"`` (default) is conjugate gradients to rtol 1e-9 preconditioned by pyamg's
 smoothed-aggregation multigrid (after a symmetric Jacobi scaling), ``method="direct"``
 scipy's sparse LU (SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD).
-Measured (CPU seconds, one BLAS thread, this shared 2-core machine): phi_x of the liner
-sample's solved gap at 20 MPa (0.7 % contact), its first 200 x 200 / 350 x 350 nodes:
-AMG-CG 0.7 / 2.4 s, SuperLU 4.0 / 42.4 s (the direct fill grows far faster than the
-grid), so AMG is the default. On synthetic gaps SuperLU can win (702 x 702, 17 %
-contact: 4.4 s with COLAMD against 7.3 s AMG-CG, which needs 60-90 iterations where g^3
-spans decades near contacts), hence the choice stays open. benchmarks/bench_flow.py
-measures both on the liner. After each
+Measured (benchmarks/bench_flow.py --direct --crop 350 --no-sweep, CPU seconds, one BLAS
+thread, this shared 2-core machine): the three factors of the first 350 x 350 nodes of the
+liner sample's solved gap at 20 MPa took 6.2 s with AMG-CG and 152.9 s (1.1 GB) with
+SuperLU, the same values to 6 digits: the direct fill grows far faster than the grid, so
+AMG is the default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per
+pressure solve with COLAMD against 7.3 s AMG-CG, which needs 60-90 iterations where g^3
+spans decades near contacts), hence the choice stays open. After each
 solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
