@@ -41,7 +41,7 @@ from typing import Any
 from roughcli.errors import ParameterError
 
 __all__ = ["param", "Param", "Body", "RoughBody", "CounterBody", "BodyPair", "Loading", "Solver",
-           "SurfacePreparation", "Sections", "Stress", "Output", "RunDescription", "SCHEMA",
+           "SurfacePreparation", "Sections", "Stress", "Output", "Flow", "RunDescription", "SCHEMA",
            "PARAMS", "cli_params", "LOADING_KEYS", "LOADING_FLAGS", "check_hardness",
            "COMMANDS"]
 
@@ -440,10 +440,20 @@ class Output:
                            switch="--compress/--no-compress")
 
 
+@dataclass(frozen=True)
+class Flow:
+    """``[flow]``: flow factors of an areal sweep (SPEC Sec. 13, roughcli.lubrication.flow)."""
+
+    factors: bool = param(False, "", "sweep --areal: pressure and shear flow factors phi_x, "
+                          "phi_y, phi_s of the solved gap per step and the percolation point "
+                          "(default: off).", flag="--flow-factors",
+                          switch="--flow-factors/--no-flow-factors", commands=("sweep",))
+
+
 #: TOML table -> section class (the order of the tables in the TOML and the help)
 TABLES = {"body1": RoughBody, "body2": CounterBody, "bodies": BodyPair, "loading": Loading,
           "solver": Solver, "input": SurfacePreparation, "sections": Sections,
-          "stress": Stress, "output": Output}
+          "stress": Stress, "output": Output, "flow": Flow}
 
 
 @dataclass(frozen=True)
@@ -468,6 +478,7 @@ class RunDescription:
     sections: Sections = field(default_factory=Sections)
     stress: Stress = field(default_factory=Stress)
     output: Output = field(default_factory=Output)
+    flow: Flow = field(default_factory=Flow)
     sources: dict = field(default_factory=dict, compare=False)  # dotted -> default|config|flag
     extra: dict = field(default_factory=dict)
 

@@ -81,6 +81,7 @@ VALUES = {
     "radius_y1": (100.0, ("radius_y1_mm", 100.0)), "radius_y2": (200.0, ("radius_y2_mm", 200.0)),
     "conductivity1": (50.0, ("conductivity1_W_per_m_K", 50.0)),
     "conductivity2": (40.0, ("conductivity2_W_per_m_K", 40.0)),
+    "flow_factors": (True, None),
 }
 #: options that need another to make sense: given together with these
 WITH = {"stress_depth": {"stress": True}, "stress_points": {"stress": True},
@@ -89,7 +90,8 @@ WITH = {"stress_depth": {"stress": True}, "stress_points": {"stress": True},
         "modulus1": {},
         # the conductance needs both conductivities and the exact stiffness (areal or sweep)
         "conductivity1": {"conductivity2": 40.0, "areal": True},
-        "conductivity2": {"conductivity1": 50.0, "areal": True}}
+        "conductivity2": {"conductivity1": 50.0, "areal": True},
+        "flow_factors": {"areal": True}}
 
 
 def _api_call(command, name, value, tmp_path):

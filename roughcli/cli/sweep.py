@@ -86,6 +86,8 @@ def sweep(
     if not areal and mean_pressures is not None:
         fail("--mean-pressures is the areal sweep's loading: add --areal, or give --loads "
              "(N/mm) for sections")
+    if not areal and run.flow_factors:
+        fail("--flow-factors needs the solved gap of the whole map: add --areal")
     if areal:
         if (mean_pressures is None) == (approaches is None):
             fail("give exactly one of --mean-pressures (MPa) and --approaches (mm) with --areal")
