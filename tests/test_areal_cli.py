@@ -366,3 +366,9 @@ def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
                          env=env)
     measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
     assert abs(memory_estimate(n, n, "free") - measured) <= 0.2 * measured, measured
+
+
+def test_a_budget_below_the_solver_base_says_so(cli, map64, tmp_path):
+    _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "10"],
+             "no map fits: the solver alone needs about 170 MiB; raise --memory-budget "
+             "(solver.memory_budget) above that")

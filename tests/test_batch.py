@@ -337,3 +337,24 @@ def test_cli_interrupt_writes_the_finished_files_then_resume_finishes(maps, tmp_
     r = runner.invoke(app, [*args, "--resume"])
     assert r.exit_code == 0, r.output
     assert list(load_batch(out)["file"].values) == [str(p) for p in maps]
+
+
+# --- what a reviewer found (issue 20's "as a careful user expects") ----------------------
+def test_an_existing_file_with_glob_characters_is_that_file(maps, tmp_path):
+    odd = tmp_path / "[red]x:100:a.h5"
+    odd.write_bytes(maps[0].read_bytes())
+    assert expand_inputs([str(odd)]) == [odd]  # taken literally, not as a glob
+
+
+def test_a_batch_where_every_file_fails_exits_2_and_writes_nothing(tmp_path):
+    from conftest import stderr_of
+
+    out = tmp_path / "none.nc"
+    r = runner.invoke(app, ["batch", str(tmp_path / "a.h5"), str(tmp_path / "b.h5"),
+                            "--load", "1", "-o", str(out)])
+    err = stderr_of(r)
+    assert r.exit_code == 2, err
+    assert err.count("roughcontact: error:") == 1 and "Traceback" not in err
+    assert "no file could be read or solved, nothing written: " in err
+    assert "(and 1 more files)" in err
+    assert not out.exists()

@@ -364,3 +364,13 @@ def test_cli_batch_where_every_map_fails_is_one_line_and_writes_nothing(maps, tm
     assert "no map could be read or solved, nothing written: cannot read or solve" in err
     assert "a periodic areal map has no mean mode" in err and "(and 1 more files)" in err
     assert "Traceback" not in r.output and not out.exists()
+
+
+def test_contact_law_table_of_a_batch_is_one_line(swept, tmp_path):
+    out = tmp_path / "s.nc"
+    write_netcdf(swept, out, overwrite=False)
+    r = runner.invoke(app, ["summary", str(out), "--contact-law", "-f", "csv"])
+    err = stderr_of(r)
+    assert r.exit_code == 2, err
+    assert err.count("roughcontact: error:") == 1 and "Traceback" not in err
+    assert "is a batch of 3 files: the contact-law table is per sweep file" in err

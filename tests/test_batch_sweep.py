@@ -56,8 +56,10 @@ def test_batch_sweep_equals_the_sweep_of_each_file(swept, maps, cfg):
         one = run_sweep(path, cfg, loads=LOADS)
         n = one.sizes["section"]
         assert int(ds["n_sections"].values[i]) == n
+        from roughcli.results.contact_laws import LAW_ATTRS
+
         for name in one.data_vars:
-            if name == "solve_time":
+            if name == "solve_time" or name in LAW_ATTRS:  # the laws: per sweep file only
                 continue
             got = ds[name].values[i, :n]
             np.testing.assert_array_equal(got, one[name].values, err_msg=name)

@@ -64,7 +64,7 @@ def _plane_removed(z):
 def test_lambda_c_is_the_height_that_is_solved(tmp_path):
     z = rough_map(ny=6, nx=128) * 1e-3
     path = write_csv(tmp_path / "m.csv", z, header=header())
-    ds = solve([path, "--g0", "5e-5", "--lambda-c", "0.1", "--fields"], tmp_path)
+    ds = solve([path, "--all-sections", "--g0", "5e-5", "--lambda-c", "0.1", "--fields"], tmp_path)
     levelled = _plane_removed(z)
     expected = separate_profile(levelled, DX, lambda_c=0.1).roughness  # plumbing check
     np.testing.assert_allclose(ds.height.values, expected, rtol=0, atol=1e-12)

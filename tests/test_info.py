@@ -139,3 +139,13 @@ def test_cli_prints_checksum_warning(tmp_path):
     assert res.exit_code == 0
     assert "roughcontact: warning:" in res.stderr and "MD5 checksum" in res.stderr
     assert json.loads(res.stdout)["metadata"]["md5_data"] == "mismatch"
+
+
+def test_file_names_are_not_read_as_markup(tmp_path):
+    from conftest import stderr_of
+
+    z = np.random.default_rng(1).normal(0.0, 0.5, (4, 8))
+    p = write_csv(tmp_path / "[red]x:100:a.csv", z)
+    res = CliRunner().invoke(app, ["info", str(p)])
+    assert res.exit_code == 0, stderr_of(res)
+    assert "[red]x:100:a.csv (csv)" in stderr_of(res)

@@ -25,7 +25,7 @@ from roughcli.description import PARAMS, cli_params
 __all__ = ["OutputFormat", "FormatOpt", "JsonAliasOpt", "resolve_format",
            "progress_callback", "ProgressDetail", "parse_g0", "run_options", "RunValues",
            "option_annotation", "CHOICES", "ConfigOpt", "OverwriteOpt", "QuietOpt", "DebugOpt", "AllRowsOpt",
-           "ArealOpt", "SolverChoice", "DecimalChoice", "LevelChoice", "FilterEndsChoice",
+           "ArealOpt", "ArealSweepOpt", "ArealBatchOpt", "SolverChoice", "DecimalChoice", "LevelChoice", "FilterEndsChoice",
            "BoundaryChoice", "MissingChoice", "ChannelOpt", "DecimalOpt", "HeightUnitOpt",
            "LengthUnitOpt", "PixelSizeOpt", "LevelOpt", "FormOpt", "FilterEndsOpt"]
 
@@ -86,6 +86,8 @@ AllRowsOpt = Annotated[bool, typer.Option("--all-rows", help="Print every row of
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar and no table (csv/json data still go to stdout).")]
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks.")]
 ArealOpt = Annotated[bool, typer.Option("--areal", help="Solve the whole map as one areal (3D) contact; with --sections, also those rows as sections, compared.")]
+ArealSweepOpt = Annotated[bool, typer.Option("--areal", help="Sweep the whole map as one areal (3D) contact over --mean-pressures or --approaches (no sections).")]
+ArealBatchOpt = Annotated[bool, typer.Option("--areal", help="Solve (or with --mean-pressures/--approaches sweep) each whole map as one areal (3D) contact; no sections.")]
 
 _BY_NAME = {p.name: p for p in PARAMS}
 

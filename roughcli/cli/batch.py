@@ -22,7 +22,7 @@ from roughcli.cli._app import (
     wrote,
 )
 from roughcli.cli._options import (
-    ArealOpt,
+    ArealBatchOpt,
     ConfigOpt,
     DebugOpt,
     FormatOpt,
@@ -56,7 +56,7 @@ def batch(
     loads: Annotated[str | None, typer.Option(help="Sweep every section over these loads in N/mm, as `sweep --loads` (1,2,5 or 1:100:log12): dimensions (file, section, step) (default: no sweep).", show_default=False)] = None,
     approaches: Annotated[str | None, typer.Option(help="Sweep every section (with --areal: every map) over these initial gaps g0 in mm (positive = apart), as `sweep --approaches` (default: no sweep).", show_default=False)] = None,
     mean_pressures: Annotated[str | None, typer.Option(help="With --areal: sweep every map over these mean pressures in MPa, as `sweep --areal --mean-pressures` (1,5,10 or 1:100:log12): dimensions (file, step) (default: no sweep).", show_default=False)] = None,
-    areal: ArealOpt = False,
+    areal: ArealBatchOpt = False,
     run: RunValues = None,  # the run description's options (roughcli.description)
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,
@@ -139,6 +139,11 @@ def batch(
             ds = guarded(debug, run_batch_, paths, cfg,
                          on_file_done=callback if areal else _counting_sections(callback),
                          **kwargs)
+        if not areal and not (ds["file_status"].values == "ok").any():
+            # nothing was read: say why instead of writing a file of NaN (as batch --areal)
+            errors = [str(e) for e in ds["file_error"].values]
+            more = f" (and {len(errors) - 1} more files)" if len(errors) > 1 else ""
+            fail(f"no file could be read or solved, nothing written: {errors[0]}{more}")
         written = guarded(debug, write_netcdf, ds, output, overwrite=True, compress=compress_out,
                           expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:

@@ -51,8 +51,10 @@ def info_table(d: dict):
     """A rich table of :func:`roughcli.runs.info.describe`'s result."""
     from rich.markup import escape
     from rich.table import Table
+    from rich.text import Text
 
-    table = Table(title=f"{Path(d['file']).name} ({d['format']})", title_justify="left",
+    # the file name is the user's text: never read as markup ([red]x.csv stays as typed)
+    table = Table(title=Text(f"{Path(d['file']).name} ({d['format']})"), title_justify="left",
                   show_header=True)
     table.add_column("quantity")
     table.add_column("value", justify="right")

@@ -44,12 +44,15 @@ def summary(
     from roughcli.results.curves import is_sweep
 
     if contact_law:
+        from roughcli.cli._app import fail
         from roughcli.cli.contact_laws import NO_LAWS, print_contact_law
 
         if not is_sweep(ds):
-            from roughcli.cli._app import fail
-
             fail(f"{result.name!r} {NO_LAWS}")
+        if "file" in ds.dims:
+            fail(f"{result.name!r} is a batch of {ds.sizes['file']} files: the contact-law "
+                 f"table is per sweep file; run `roughcontact sweep` on one file, or read the "
+                 f"curves of every file with `summary {result.name} -f csv`")
         print_contact_law(ds, fmt.value, stderr_console(), result.name)
         return
     if is_sweep(ds):  # a file from `roughcontact sweep`: the curves, one row per step

@@ -26,7 +26,7 @@ from roughcli.cli._app import (
 )
 from roughcli.cli._options import (
     AllRowsOpt,
-    ArealOpt,
+    ArealSweepOpt,
     ConfigOpt,
     DebugOpt,
     OverwriteOpt,
@@ -68,7 +68,7 @@ def sweep(
     loads: Annotated[str | None, typer.Option(help="Loads in N/mm (load control): 1,2,5,10 or a range 1:100:log12 / 0:50:lin6 (no default: give --loads or --approaches).")] = None,
     approaches: Annotated[str | None, typer.Option(help="Initial gaps g0 in mm (displacement control; positive = apart, negative = interference), same forms as --loads; needs L < 4 l (SPEC Sec. 4; no default).")] = None,
     mean_pressures: Annotated[str | None, typer.Option(help="--areal: mean pressures in MPa (load control, force = pbar x map area), same forms as --loads (e.g. 1:100:log12; no default).")] = None,
-    areal: ArealOpt = False,
+    areal: ArealSweepOpt = False,
     config: ConfigOpt = None,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="NetCDF file (default: <input stem>.sweep.nc in the current folder).")] = None,
     overwrite: OverwriteOpt = False,

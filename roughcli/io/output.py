@@ -119,6 +119,8 @@ def check_output_path(path, overwrite: bool, inputs=()) -> Path:
             "--format json|csv for output on stdout"
         )
     if Path(path).suffix.lower() != ".nc":
+        # a folder, a device or the input itself is the more useful thing to say first
+        check_target(path, True, inputs=inputs)
         raise OutputError(
             f"output {str(path)!r} does not end in .nc: the result is a NetCDF file; give -o "
             f"{Path(path).with_suffix('.nc').name} (a figure comes from `roughcontact plot "

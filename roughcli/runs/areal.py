@@ -77,11 +77,14 @@ def check_memory(name: str, nx: int, ny: int, boundary: str, budget_mib: float) 
     need = memory_estimate(nx, ny, boundary)
     if need > budget_mib:
         n = largest_square(budget_mib, boundary)
+        fix = (f"crop the map to at most about {n} x {n} points, or raise --memory-budget "
+               f"(solver.memory_budget)" if n >= 8 else
+               f"no map fits: the solver alone needs about {MEMORY_BASE_MIB:.0f} MiB; raise "
+               f"--memory-budget (solver.memory_budget) above that")
         raise ParameterError(
             f"{name!r}: an areal solve of the whole {ny} x {nx} map ({boundary} boundary) "
             f"needs about {need:.0f} MiB, over the memory budget of {budget_mib:.0f} MiB: "
-            f"crop the map to at most about {n} x {n} points, or raise --memory-budget "
-            f"(solver.memory_budget)")
+            f"{fix}")
     return need
 
 

@@ -12,7 +12,8 @@ __all__ = ["expand_inputs"]
 
 
 def _expand_one(arg: str, where: str = "") -> list[Path]:
-    if glob.has_magic(arg):
+    # a file that exists is that file, even if its name holds glob characters ([red]x.csv)
+    if glob.has_magic(arg) and not os.path.isfile(arg):
         matches = sorted(p for p in glob.glob(arg, recursive=True) if not os.path.isdir(p))
         if not matches:
             raise InputFileError(
