@@ -5,7 +5,9 @@
 Every row is a fresh process (``python -m roughcli ...`` with ``PYTHONPATH`` set to the
 tree measured), the two trees interleaved run by run so that both see the same load; each
 cell is the median over ``--repeat`` runs of the wall time and of the CPU time (user +
-system of the process and of the children it waited for: a spawn pool's workers count).
+system of the process and of the children it waited for: a spawn pool's workers count),
+after one warm-up run per tree that writes the byte-code cache (an installed package has
+its .pyc files; this environment's PYTHONDONTWRITEBYTECODE is dropped for the children).
 The machine is shared by other jobs, so CPU is the number to compare; wall follows the
 load (the load average is printed).
 
@@ -39,8 +41,20 @@ SAMPLE = ROOT / "sample_data" / "liner.h5"
 CONFIG = ROOT / "configs" / "paper-liner.toml"
 
 
+# Byte-code as an installed package has it (pip writes .pyc files): this environment sets
+# PYTHONDONTWRITEBYTECODE, so without this every fresh process recompiled the package's
+# modules from source (~0.08 s CPU of --help). The cache lives outside both trees.
+_PYCACHE = Path(tempfile.gettempdir()) / f"roughcontact-bench-pycache-{os.getuid()}"
+
+
+def _env(tree: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONPYCACHEPREFIX": str(_PYCACHE)}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def _timed(tree: Path, args: list[str]) -> tuple[float, float]:
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+    env = _env(tree)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "roughcli", *args], env=env, cwd=tree,
@@ -77,7 +91,7 @@ def _phases():
         c0, w0 = c, w
 
     import roughcli.cli  # noqa: F401
-    from roughcli.cli._options import build_run_config
+    from roughcli.config import build_from_options
     mark("CLI import (typer, the commands)")
     import numpy  # noqa: F401
     mark("numpy")
@@ -86,7 +100,7 @@ def _phases():
     mark("scipy.fft, scipy.linalg")
     from roughcli.runs import pipeline
     mark("roughcli pipeline modules")
-    cfg = build_run_config(CONFIG, {}, None, None, True)
+    cfg = build_from_options(CONFIG, command="solve", all_sections=True)
     prep = pipeline.prepare(SAMPLE, cfg)
     mark("read + level + form (prepare)")
     sections = pipeline.solve_sections(prep, workers=1)
@@ -128,6 +142,8 @@ def main(argv=None) -> int:
             commands.pop("12-step sweep (12 x 702)")
         for label, cmd in commands.items():
             times = {k: [] for k in trees}
+            for tree in trees.values():  # warm-up: writes the byte-code cache
+                _timed(tree, cmd)
             for _ in range(args.repeat):
                 for k, tree in trees.items():  # interleaved
                     times[k].append(_timed(tree, cmd))
@@ -141,7 +157,7 @@ def main(argv=None) -> int:
 
 
 def _print_phases():
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = _env(ROOT)
     r = subprocess.run([sys.executable, __file__, "--phases-child"], env=env, text=True,
                        capture_output=True)
     if r.returncode != 0:

@@ -62,7 +62,9 @@ _COARSE_TOL = 1e-6  # tolerance of coarse levels, relative
 _COARSE_MAX_ITER = 40
 _LOOSE_STEPS = 10  # at most this many inexact set updates per tolerance stage
 _FEW = 1e-3  # a loose stage ends when at most this fraction of the set changes
-_COARSE_FEW = 3e-2  # a coarse level stops when at most this fraction would change
+_COARSE_FEW = 0.1  # a coarse level stops when at most this fraction would change (0.03:
+# 7 % more set updates on the liner's 702 sections, 4.9 + 3.9 vs 4.4 + 3.4 on the two coarse
+# levels, the same fine updates and answers; neutral at N = 4096 and 32768)
 _FINAL = 0.3  # inner tolerance of the last stage, relative to tol
 _TIGHTEN = 0.01  # factor between the inner tolerances of successive loose stages
 _COARSE_BLOCKS = 512  # deflation: at most this many blocks over the section
