@@ -62,7 +62,9 @@ _COARSE_TOL = 1e-6  # tolerance of coarse levels, relative
 _COARSE_MAX_ITER = 40
 _LOOSE_STEPS = 10  # at most this many inexact set updates per tolerance stage
 _FEW = 1e-3  # a loose stage ends when at most this fraction of the set changes
-_COARSE_FEW = 3e-2  # a coarse level stops when at most this fraction would change
+_COARSE_FEW = 0.1  # a coarse level stops when at most this fraction would change (0.03:
+# 7 % more set updates on the liner's 702 sections, 4.9 + 3.9 vs 4.4 + 3.4 on the two coarse
+# levels, the same fine updates and answers; neutral at N = 4096 and 32768)
 _FINAL = 0.3  # inner tolerance of the last stage, relative to tol
 _TIGHTEN = 0.01  # factor between the inner tolerances of successive loose stages
 _COARSE_BLOCKS = 512  # deflation: at most this many blocks over the section
@@ -322,8 +324,11 @@ class FastBackend:
             inner_tol = stages.inner_tol(tol) * scale
             p, g0 = self._capped_solve(grid, gap, g0, fh, active, plastic, p, inner_tol)
             e = grid.matvec(p) + g0 + gap  # fresh gap, not the CG recurrence
-            thr = tol * _scale(g0, gap)
-            residual = _residual(e, active, plastic)
+            if final or not stages.loose_step():
+                # a coarse level's loose steps use neither (their result is only a start;
+                # skipping them saves ~10 % of the CPU of the liner's 702 solves)
+                thr = tol * _scale(g0, gap)
+                residual = _residual(e, active, plastic)
             if stages.loose_step():
                 # Inexact solve: act only on violations larger than its accuracy; when
                 # only marginal nodes are left, tighten the solve and decide the next band.
