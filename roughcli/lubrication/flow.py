@@ -28,7 +28,8 @@ Connected components of open cells (4-neighbours, through the periodic edges) ar
 with :func:`scipy.sparse.csgraph.connected_components`; in the pressure problem only the
 components joined to both inlet and outlet are solved (the others carry no flow and would
 make the matrix singular), and none at all means no percolation: phi = 0. In the periodic
-shear problem every component floats, so one node of each is pinned at p = 0.
+shear problem every component floats, so one node of each is pinned at p = 0 (with
+``method="amg"`` all but the largest, which CG solves singular and consistent).
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
 ``method="amg"`` (default) is conjugate gradients to rtol 1e-9 preconditioned by pyamg's
@@ -81,7 +82,8 @@ FLOW_DISCRETISATION = (
 FLOW_METHODS = ("amg", "direct")
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
-_CG_RTOL = 1e-9
+_CG_RTOL = 1e-9  # 1e-7 already fails the 1e-6 inlet/outlet balance on the liner's gap
+_AMG_THETA = 0.1  # classical strength threshold of the Ruge-Stueben hierarchy
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,21 @@ def _laplacian(weights, nodes):
     return (sp.diags(degree) - sub).tocsr()
 
 
-def _solve(matrix, rhs, method):
+def _amg_options():
+    """pyamg set-up of the preconditioner (see the module docstring for the measurements)."""
+    return dict(strength=("classical", {"theta": _AMG_THETA}),
+                presmoother=("gauss_seidel", {"sweep": "forward"}),
+                postsmoother=("gauss_seidel", {"sweep": "backward"}))
+
+
+def _solve(matrix, rhs, method, x0=None, floating=None):
+    """Solve the SPD system; ``x0`` is the initial guess of the iterative solve.
+
+    ``floating`` (amg only): mask of the unknowns of the one component of a singular graph
+    Laplacian whose rows sum to 0 there (the others are pinned); the right-hand side is made
+    consistent (its round-off component along the null vector removed) and CG solves the
+    singular system.
+    """
     if matrix.shape[0] == 0:
         return np.zeros(0)
     if method == "direct":
@@ -197,12 +213,16 @@ def _solve(matrix, rhs, method):
 
     # Jacobi scaling first: the conductances g^3 span many decades near contacts
     d = 1.0 / np.sqrt(matrix.diagonal())
-    import scipy.sparse as sp
-
-    scaled = (sp.diags(d) @ matrix @ sp.diags(d)).tocsr()
-    ml = pyamg.smoothed_aggregation_solver(scaled, symmetry="symmetric")
-    y, info = cg(scaled, rhs * d, rtol=_CG_RTOL, maxiter=2000,
-                 M=ml.aspreconditioner(cycle="V"))
+    scaled = matrix.tocsr(copy=True)
+    rows = np.repeat(np.arange(scaled.shape[0]), np.diff(scaled.indptr))
+    scaled.data *= d[rows] * d[scaled.indices]
+    b = rhs * d
+    if floating is not None:  # null vector of the scaled matrix: sqrt(diag) on the component
+        v = np.where(floating, 1.0 / d, 0.0)
+        b = b - v * (b @ v) / (v @ v)
+    ml = pyamg.ruge_stuben_solver(scaled, **_amg_options())
+    y, info = cg(scaled, b, x0=None if x0 is None else x0 / d, rtol=_CG_RTOL,
+                 maxiter=2000, M=ml.aspreconditioner(cycle="V"))
     if info != 0:
         raise SolverError(f"flow factors: AMG-preconditioned CG did not converge in 2000 "
                           f"iterations (info {info}); retry with method='direct'")
@@ -235,7 +255,8 @@ def _pressure_x(g, dx, dy, method):
 
     matrix = _laplacian(weights, mask) + sp.diags((bin_ + bout).ravel()[mask])
     p = np.zeros(ny * nx)
-    p[mask] = _solve(matrix.tocsr(), bin_.ravel()[mask], method)
+    linear = np.broadcast_to(1.0 - (np.arange(nx) + 0.5) / nx, (ny, nx))  # initial guess
+    p[mask] = _solve(matrix.tocsr(), bin_.ravel()[mask], method, linear.ravel()[mask])
     p = p.reshape(ny, nx)
     q_in = float(np.sum(tin[active[:, 0]] * (1.0 - p[active[:, 0], 0])))
     q_out = float(np.sum(tout[active[:, -1]] * p[active[:, -1], -1]))
@@ -303,15 +324,24 @@ def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
                      periodic_x=True)
     labels = _components(weights)
     open_ = (gn > 0).ravel()
-    # one pinned node (p = 0) per component of open cells; closed cells are not unknowns
-    first = np.unique(labels[open_], return_index=True)[1]
-    pinned = np.zeros(ny * nx, dtype=bool)
-    pinned[np.flatnonzero(open_)[first]] = True
-    free = open_ & ~pinned
-    # cell balance: (L p)_i = C_{i-1/2} - C_{i+1/2}
+    # cell balance: (L p)_i = C_{i-1/2} - C_{i+1/2}; closed cells are not unknowns
     rhs = (np.roll(couette, 1, axis=1) - couette).ravel()
     p = np.zeros(ny * nx)
-    p[free] = _solve(_laplacian(weights, free), rhs[free], method)
+    # one pinned node (p = 0) per component of open cells, except (amg) the largest one:
+    # AMG-CG solves that one singular but consistent (its right-hand side sums to 0, p up
+    # to a constant, which the flux does not see) in fewer iterations than with a pinned
+    # node (66 against 105 on the liner's first 350^2); with many floating components at
+    # once (islands of a closing gap) pyamg's Ruge-Stueben CG stalled, hence only one.
+    comps, first, size = np.unique(labels[open_], return_index=True, return_counts=True)
+    pinned = np.zeros(ny * nx, dtype=bool)
+    keep = np.ones(comps.size, dtype=bool)
+    singular = method == "amg" and comps.size > 0 and size.max() > 1
+    if singular:
+        keep[np.argmax(size)] = False
+    pinned[np.flatnonzero(open_)[first[keep]]] = True
+    free = open_ & ~pinned
+    floating = labels[free] == comps[np.argmax(size)] if singular else None
+    p[free] = _solve(_laplacian(weights, free), rhs[free], method, floating=floating)
     p = p.reshape(ny, nx)
     flux = tx * (p - np.roll(p, -1, axis=1)) + couette  # through face (j, i+1/2), +x
     cuts = flux.sum(axis=0)                             # every cross-section, same total
