@@ -186,6 +186,30 @@ def _amg_options():
                 postsmoother=("gauss_seidel", {"sweep": "backward"}))
 
 
+def _v_cycle(ml):
+    """The V-cycle of pyamg's hierarchy ``ml`` as a preconditioner (a LinearOperator).
+
+    The same cycle as ``ml.aspreconditioner(cycle="V")`` (identical output), without the
+    residual norms pyamg's ``solve`` computes around it (two fine-level products a call).
+    """
+    from scipy.sparse.linalg import LinearOperator
+
+    levels = ml.levels
+
+    def cycle(i, b):
+        lvl = levels[i]
+        if i == len(levels) - 1:
+            return np.asarray(ml.coarse_solver(lvl.A, b)).reshape(b.shape)
+        x = np.zeros_like(b)
+        lvl.presmoother(lvl.A, x, b)
+        x += lvl.P @ cycle(i + 1, lvl.R @ (b - lvl.A @ x))
+        lvl.postsmoother(lvl.A, x, b)
+        return x
+
+    n = levels[0].A.shape[0]
+    return LinearOperator((n, n), matvec=lambda r: cycle(0, np.ravel(r)), dtype=float)
+
+
 def _solve(matrix, rhs, method, x0=None, floating=None):
     """Solve the SPD system; ``x0`` is the initial guess of the iterative solve.
 
@@ -222,7 +246,7 @@ def _solve(matrix, rhs, method, x0=None, floating=None):
         b = b - v * (b @ v) / (v @ v)
     ml = pyamg.ruge_stuben_solver(scaled, **_amg_options())
     y, info = cg(scaled, b, x0=None if x0 is None else x0 / d, rtol=_CG_RTOL,
-                 maxiter=2000, M=ml.aspreconditioner(cycle="V"))
+                 maxiter=2000, M=_v_cycle(ml))
     if info != 0:
         raise SolverError(f"flow factors: AMG-preconditioned CG did not converge in 2000 "
                           f"iterations (info {info}); retry with method='direct'")
