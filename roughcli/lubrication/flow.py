@@ -32,16 +32,22 @@ shear problem every component floats, so one node of each is pinned at p = 0 (wi
 ``method="amg"`` all but the largest, which CG solves singular and consistent).
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="amg"`` (default) is conjugate gradients to rtol 1e-9 preconditioned by pyamg's
-smoothed-aggregation multigrid (after a symmetric Jacobi scaling), ``method="direct"``
-scipy's sparse LU (SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD).
-Measured (benchmarks/bench_flow.py --direct --crop 350 --no-sweep, CPU seconds, one BLAS
-thread, this shared 2-core machine): the three factors of the first 350 x 350 nodes of the
-liner sample's solved gap at 20 MPa took 6.2 s with AMG-CG and 152.9 s (1.1 GB) with
-SuperLU, the same values to 6 digits: the direct fill grows far faster than the grid, so
-AMG is the default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per
-pressure solve with COLAMD against 7.3 s AMG-CG, which needs 60-90 iterations where g^3
-spans decades near contacts), hence the choice stays open. After each
+``method="amg"`` (default) is conjugate gradients to rtol 1e-9 (1e-7 already fails the
+balance check below on the liner) preconditioned by one V-cycle of pyamg's classical
+Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep before and
+one backward after, so the cycle is symmetric; after a symmetric Jacobi scaling; the
+pressure solves start from the linear profile), ``method="direct"`` scipy's sparse LU
+(SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD). Measured on the liner
+sample's solved gap at 20 MPa, CPU seconds of the three factors, one BLAS thread, this
+shared 2-core machine: 702 x 702, 46.2 s with the earlier smoothed-aggregation set-up
+(symmetric block Gauss-Seidel, 90-120 CG iterations) and 14.6 s with this one (90-96
+iterations a pressure solve, the V-cycle's memory-bound sweeps are nearly all of it;
+W- and F-cycles, strength 0.05/0.25/0.5 and smoothed aggregation with the same smoother
+were not faster); the first 350 x 350 nodes (benchmarks/bench_flow.py --direct --crop 350
+--no-sweep) took 6.2 s with the earlier AMG-CG and 152.9 s (1.1 GB) with SuperLU, the
+same values to 6 digits: the direct fill grows far faster than the grid, so AMG is the
+default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per pressure
+solve with COLAMD against 7.3 s for the earlier AMG-CG), hence the choice stays open. After each
 solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
