@@ -32,8 +32,8 @@ shear problem every component floats, so one node of each is pinned at p = 0 (wi
 ``method="amg"`` all but the largest, which CG solves singular and consistent).
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="amg"`` (default) is conjugate gradients to rtol 1e-9 (1e-7 already fails the
-balance check below on the liner) preconditioned by one V-cycle of pyamg's classical
+``method="amg"`` (default) is conjugate gradients to rtol 1e-10 (the balance check below
+needs it where the flow is small, near percolation) preconditioned by one V-cycle of pyamg's classical
 Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep before and
 one backward after, so the cycle is symmetric; after a symmetric Jacobi scaling; the
 pressure solves start from the linear profile), ``method="direct"`` scipy's sparse LU
@@ -88,7 +88,8 @@ FLOW_DISCRETISATION = (
 FLOW_METHODS = ("amg", "direct")
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
-_CG_RTOL = 1e-9  # 1e-7 already fails the 1e-6 inlet/outlet balance on the liner's gap
+_CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
+# sweep map of tests/test_description.py; 1.1e-7 with 1e-10), 1e-7 2e-5 on the liner
 _AMG_THETA = 0.1  # classical strength threshold of the Ruge-Stueben hierarchy
 
 
