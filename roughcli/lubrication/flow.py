@@ -28,19 +28,26 @@ Connected components of open cells (4-neighbours, through the periodic edges) ar
 with :func:`scipy.sparse.csgraph.connected_components`; in the pressure problem only the
 components joined to both inlet and outlet are solved (the others carry no flow and would
 make the matrix singular), and none at all means no percolation: phi = 0. In the periodic
-shear problem every component floats, so one node of each is pinned at p = 0.
+shear problem every component floats, so one node of each is pinned at p = 0 (with
+``method="amg"`` all but the largest, which CG solves singular and consistent).
 
 Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="amg"`` (default) is conjugate gradients to rtol 1e-9 preconditioned by pyamg's
-smoothed-aggregation multigrid (after a symmetric Jacobi scaling), ``method="direct"``
-scipy's sparse LU (SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD).
-Measured (benchmarks/bench_flow.py --direct --crop 350 --no-sweep, CPU seconds, one BLAS
-thread, this shared 2-core machine): the three factors of the first 350 x 350 nodes of the
-liner sample's solved gap at 20 MPa took 6.2 s with AMG-CG and 152.9 s (1.1 GB) with
-SuperLU, the same values to 6 digits: the direct fill grows far faster than the grid, so
-AMG is the default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per
-pressure solve with COLAMD against 7.3 s AMG-CG, which needs 60-90 iterations where g^3
-spans decades near contacts), hence the choice stays open. After each
+``method="amg"`` (default) is conjugate gradients to rtol 1e-10 (the balance check below
+needs it where the flow is small, near percolation) preconditioned by one V-cycle of pyamg's classical
+Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep before and
+one backward after, so the cycle is symmetric; after a symmetric Jacobi scaling; the
+pressure solves start from the linear profile), ``method="direct"`` scipy's sparse LU
+(SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD). Measured on the liner
+sample's solved gap at 20 MPa, CPU seconds of the three factors, one BLAS thread, this
+shared 2-core machine: 702 x 702, 46.2 s with the earlier smoothed-aggregation set-up
+(symmetric block Gauss-Seidel, 90-120 CG iterations) and 14.6 s with this one (90-96
+iterations a pressure solve, the V-cycle's memory-bound sweeps are nearly all of it;
+W- and F-cycles, strength 0.05/0.25/0.5 and smoothed aggregation with the same smoother
+were not faster); the first 350 x 350 nodes (benchmarks/bench_flow.py --direct --crop 350
+--no-sweep) took 6.2 s with the earlier AMG-CG and 152.9 s (1.1 GB) with SuperLU, the
+same values to 6 digits: the direct fill grows far faster than the grid, so AMG is the
+default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per pressure
+solve with COLAMD against 7.3 s for the earlier AMG-CG), hence the choice stays open. After each
 solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
@@ -81,7 +88,9 @@ FLOW_DISCRETISATION = (
 FLOW_METHODS = ("amg", "direct")
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
-_CG_RTOL = 1e-9
+_CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
+# sweep map of tests/test_description.py; 1.1e-7 with 1e-10), 1e-7 2e-5 on the liner
+_AMG_THETA = 0.1  # classical strength threshold of the Ruge-Stueben hierarchy
 
 
 @dataclass(frozen=True)
@@ -177,7 +186,45 @@ def _laplacian(weights, nodes):
     return (sp.diags(degree) - sub).tocsr()
 
 
-def _solve(matrix, rhs, method):
+def _amg_options():
+    """pyamg set-up of the preconditioner (see the module docstring for the measurements)."""
+    return dict(strength=("classical", {"theta": _AMG_THETA}),
+                presmoother=("gauss_seidel", {"sweep": "forward"}),
+                postsmoother=("gauss_seidel", {"sweep": "backward"}))
+
+
+def _v_cycle(ml):
+    """The V-cycle of pyamg's hierarchy ``ml`` as a preconditioner (a LinearOperator).
+
+    The same cycle as ``ml.aspreconditioner(cycle="V")`` (identical output), without the
+    residual norms pyamg's ``solve`` computes around it (two fine-level products a call).
+    """
+    from scipy.sparse.linalg import LinearOperator
+
+    levels = ml.levels
+
+    def cycle(i, b):
+        lvl = levels[i]
+        if i == len(levels) - 1:
+            return np.asarray(ml.coarse_solver(lvl.A, b)).reshape(b.shape)
+        x = np.zeros_like(b)
+        lvl.presmoother(lvl.A, x, b)
+        x += lvl.P @ cycle(i + 1, lvl.R @ (b - lvl.A @ x))
+        lvl.postsmoother(lvl.A, x, b)
+        return x
+
+    n = levels[0].A.shape[0]
+    return LinearOperator((n, n), matvec=lambda r: cycle(0, np.ravel(r)), dtype=float)
+
+
+def _solve(matrix, rhs, method, x0=None, floating=None):
+    """Solve the SPD system; ``x0`` is the initial guess of the iterative solve.
+
+    ``floating`` (amg only): mask of the unknowns of the one component of a singular graph
+    Laplacian whose rows sum to 0 there (the others are pinned); the right-hand side is made
+    consistent (its round-off component along the null vector removed) and CG solves the
+    singular system.
+    """
     if matrix.shape[0] == 0:
         return np.zeros(0)
     if method == "direct":
@@ -197,12 +244,16 @@ def _solve(matrix, rhs, method):
 
     # Jacobi scaling first: the conductances g^3 span many decades near contacts
     d = 1.0 / np.sqrt(matrix.diagonal())
-    import scipy.sparse as sp
-
-    scaled = (sp.diags(d) @ matrix @ sp.diags(d)).tocsr()
-    ml = pyamg.smoothed_aggregation_solver(scaled, symmetry="symmetric")
-    y, info = cg(scaled, rhs * d, rtol=_CG_RTOL, maxiter=2000,
-                 M=ml.aspreconditioner(cycle="V"))
+    scaled = matrix.tocsr(copy=True)
+    rows = np.repeat(np.arange(scaled.shape[0]), np.diff(scaled.indptr))
+    scaled.data *= d[rows] * d[scaled.indices]
+    b = rhs * d
+    if floating is not None:  # null vector of the scaled matrix: sqrt(diag) on the component
+        v = np.where(floating, 1.0 / d, 0.0)
+        b = b - v * (b @ v) / (v @ v)
+    ml = pyamg.ruge_stuben_solver(scaled, **_amg_options())
+    y, info = cg(scaled, b, x0=None if x0 is None else x0 / d, rtol=_CG_RTOL,
+                 maxiter=2000, M=_v_cycle(ml))
     if info != 0:
         raise SolverError(f"flow factors: AMG-preconditioned CG did not converge in 2000 "
                           f"iterations (info {info}); retry with method='direct'")
@@ -235,7 +286,8 @@ def _pressure_x(g, dx, dy, method):
 
     matrix = _laplacian(weights, mask) + sp.diags((bin_ + bout).ravel()[mask])
     p = np.zeros(ny * nx)
-    p[mask] = _solve(matrix.tocsr(), bin_.ravel()[mask], method)
+    linear = np.broadcast_to(1.0 - (np.arange(nx) + 0.5) / nx, (ny, nx))  # initial guess
+    p[mask] = _solve(matrix.tocsr(), bin_.ravel()[mask], method, linear.ravel()[mask])
     p = p.reshape(ny, nx)
     q_in = float(np.sum(tin[active[:, 0]] * (1.0 - p[active[:, 0], 0])))
     q_out = float(np.sum(tout[active[:, -1]] * p[active[:, -1], -1]))
@@ -303,15 +355,24 @@ def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
                      periodic_x=True)
     labels = _components(weights)
     open_ = (gn > 0).ravel()
-    # one pinned node (p = 0) per component of open cells; closed cells are not unknowns
-    first = np.unique(labels[open_], return_index=True)[1]
-    pinned = np.zeros(ny * nx, dtype=bool)
-    pinned[np.flatnonzero(open_)[first]] = True
-    free = open_ & ~pinned
-    # cell balance: (L p)_i = C_{i-1/2} - C_{i+1/2}
+    # cell balance: (L p)_i = C_{i-1/2} - C_{i+1/2}; closed cells are not unknowns
     rhs = (np.roll(couette, 1, axis=1) - couette).ravel()
     p = np.zeros(ny * nx)
-    p[free] = _solve(_laplacian(weights, free), rhs[free], method)
+    # one pinned node (p = 0) per component of open cells, except (amg) the largest one:
+    # AMG-CG solves that one singular but consistent (its right-hand side sums to 0, p up
+    # to a constant, which the flux does not see) in fewer iterations than with a pinned
+    # node (66 against 105 on the liner's first 350^2); with many floating components at
+    # once (islands of a closing gap) pyamg's Ruge-Stueben CG stalled, hence only one.
+    comps, first, size = np.unique(labels[open_], return_index=True, return_counts=True)
+    pinned = np.zeros(ny * nx, dtype=bool)
+    keep = np.ones(comps.size, dtype=bool)
+    singular = method == "amg" and comps.size > 0 and size.max() > 1
+    if singular:
+        keep[np.argmax(size)] = False
+    pinned[np.flatnonzero(open_)[first[keep]]] = True
+    free = open_ & ~pinned
+    floating = labels[free] == comps[np.argmax(size)] if singular else None
+    p[free] = _solve(_laplacian(weights, free), rhs[free], method, floating=floating)
     p = p.reshape(ny, nx)
     flux = tx * (p - np.roll(p, -1, axis=1)) + couette  # through face (j, i+1/2), +x
     cuts = flux.sum(axis=0)                             # every cross-section, same total
