@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import hashlib
+import os
+import stat
 
-__all__ = ["file_sha256"]
+__all__ = ["file_sha256", "regular_file_sha256"]
 
 
 def file_sha256(path) -> str:
@@ -14,3 +16,14 @@ def file_sha256(path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def regular_file_sha256(path) -> str:
+    """:func:`file_sha256` of a regular file; "" for anything else or an unreadable path
+    (a batch records a file it could not read; a FIFO is never opened)."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return ""
+        return file_sha256(path)
+    except OSError:
+        return ""

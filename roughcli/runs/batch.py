@@ -39,6 +39,7 @@ import numpy as np
 
 from roughcli.config import RunConfig
 from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughContactError
+from roughcli.io.hashing import regular_file_sha256
 from roughcli.runs.batch_dataset import (
     FileRecord,
     batch_history,
@@ -90,18 +91,6 @@ def _prepare_cached(path: Path, cfg: RunConfig):
     return prep
 
 
-def _try_sha(path: Path) -> str:
-    """SHA-256 of a regular file, "" for anything else (a FIFO is never opened)."""
-    import stat
-
-    from roughcli.runs.pipeline import file_sha256
-
-    try:
-        if not stat.S_ISREG(os.stat(path).st_mode):
-            return ""
-        return file_sha256(path)
-    except OSError:
-        return ""
 
 
 def _error_message(name: str, exc: BaseException) -> str:
@@ -142,7 +131,7 @@ def _first_part(name: str, cfg: RunConfig, chunk: int, command_line: str):
         attrs = (run_attrs(prep, command_line) if sweep is None
                  else sweep_attrs(prep, *sweep, command_line))
     except (RoughContactError, OSError) as exc:
-        return FileRecord(name, _try_sha(path), "error", _error_message(name, exc)), []
+        return FileRecord(name, regular_file_sha256(path), "error", _error_message(name, exc)), []
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
     record = FileRecord(name, attrs["input_sha256"], "ok", "", tuple(sections), x, attrs)
     return record, rows[chunk:]
@@ -251,7 +240,7 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
                                   f"resume it with --areal, or write to a new -o file")
             check_same_config(previous, cfg, where)
 
-    sha_of = _try_sha
+    sha_of = regular_file_sha256
 
     plan = _plan([Path(p) for p in inputs], previous, sha_of)
     total = len(plan)

@@ -34,6 +34,7 @@ import numpy as np
 from roughcli._version import __version__
 from roughcli.config import RunConfig
 from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughContactError
+from roughcli.io.hashing import regular_file_sha256
 from roughcli.runs.batch_dataset import (
     attr_variable,
     batch_history,
@@ -97,17 +98,6 @@ def areal_sweep_of(cfg: RunConfig):
 # --- worker side -------------------------------------------------------------------------
 
 
-def _sha_or_empty(path: Path) -> str:
-    import stat
-
-    from roughcli.runs.pipeline import file_sha256
-
-    try:
-        if not stat.S_ISREG(os.stat(path).st_mode):
-            return ""
-        return file_sha256(path)
-    except OSError:
-        return ""
 
 
 def _scalars_dataset(scalars: dict):
@@ -147,7 +137,7 @@ def _areal_task(name: str, cfg: RunConfig, command_line: str) -> ArealFileRecord
     except (RoughContactError, OSError) as exc:
         detail = str(exc) if isinstance(exc, RoughContactError) else (
             getattr(exc, "strerror", None) or str(exc) or type(exc).__name__)
-        return ArealFileRecord(name, _sha_or_empty(path), "error",
+        return ArealFileRecord(name, regular_file_sha256(path), "error",
                                f"cannot read or solve {name!r}: {detail}")
     ds["ny"] = ((), np.int64(prep.ny))
     ds["nx"] = ((), np.int64(prep.nx))
@@ -369,7 +359,7 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
 
     todo = []
     for i, name in enumerate(names):
-        if name in done_sha and _sha_or_empty(Path(name)) == done_sha[name]:
+        if name in done_sha and regular_file_sha256(Path(name)) == done_sha[name]:
             finish(i, ArealFileRecord(name, done_sha[name], "skipped"))
         else:
             todo.append(i)
