@@ -304,3 +304,21 @@ def noise_maps(folder: Path, shapes, seed: int) -> list[Path]:
             d.attrs.update(dx=0.002, dy=0.002, length_unit="mm", height_unit="um")
         paths.append(path)
     return paths
+
+
+def interrupt_after_first_file(monkeypatch, module, name: str):
+    """Make ``module.name`` (a batch runner taking ``on_file_done``) raise KeyboardInterrupt
+    right after its first file is done, as Ctrl-C there would (the resume tests); returns
+    the real runner, to put back before the resume."""
+    real = getattr(module, name)
+
+    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
+        def hook(i, n, rec):
+            on_file_done(i, n, rec)
+            if i == 1:
+                raise KeyboardInterrupt
+
+        return real(paths, cfg, on_file_done=hook, **kwargs)
+
+    monkeypatch.setattr(module, name, interrupted)
+    return real

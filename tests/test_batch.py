@@ -7,7 +7,7 @@ import builtins
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import noise_maps
+from conftest import interrupt_after_first_file, noise_maps
 from typer.testing import CliRunner
 
 import roughcli.cli.batch  # noqa: F401  (registers `batch` until cli/__init__ imports it)
@@ -315,20 +315,10 @@ def test_cli_interrupt_writes_the_finished_files_then_resume_finishes(maps, tmp_
                                                                       monkeypatch):
     import roughcli.runs.batch as batch_module
 
-    real = batch_module.run_batch
-
-    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
-        def hook(i, n, rec):
-            on_file_done(i, n, rec)
-            if i == 1:
-                raise KeyboardInterrupt
-
-        return real(paths, cfg, on_file_done=hook, **kwargs)
-
     out = tmp_path / "r.nc"
     args = ["batch", *map(str, maps), "--every", "5", "--solver", SOLVER, "-q", "-o", str(out),
             "--workers", "1"]
-    monkeypatch.setattr(batch_module, "run_batch", interrupted)
+    real = interrupt_after_first_file(monkeypatch, batch_module, "run_batch")
     r = runner.invoke(app, args)
     assert r.exit_code == 130
     assert "interrupted after 1 of 3 files" in r.output and "--resume" in r.output

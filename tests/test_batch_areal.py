@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import noise_maps, stderr_of
+from conftest import interrupt_after_first_file, noise_maps, stderr_of
 from typer.testing import CliRunner
 
 import roughcli.cli.batch  # noqa: F401  (registers `batch`)
@@ -283,19 +283,9 @@ def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path):
 def test_cli_sweep_batch_interrupt_then_resume(swept, maps, tmp_path, monkeypatch):
     import roughcli.runs.batch_areal as module
 
-    real = module.run_areal_batch
-
-    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
-        def hook(i, n, rec):
-            on_file_done(i, n, rec)
-            if i == 1:
-                raise KeyboardInterrupt
-
-        return real(paths, cfg, on_file_done=hook, **kwargs)
-
     out = tmp_path / "r.nc"
     args = ["batch", "--areal", *map(str, maps), "--mean-pressures", "1,5,20", "-o", str(out)]
-    monkeypatch.setattr(module, "run_areal_batch", interrupted)
+    real = interrupt_after_first_file(monkeypatch, module, "run_areal_batch")
     r = runner.invoke(app, [*args, "-q"])
     assert r.exit_code == 130, r.output
     assert "interrupted after 1 of 3 files" in r.output and "--resume" in r.output

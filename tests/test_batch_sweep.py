@@ -11,7 +11,7 @@ import hashlib
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import noise_maps, stderr_of
+from conftest import interrupt_after_first_file, noise_maps, stderr_of
 from typer.testing import CliRunner
 
 from roughcli.cli import app
@@ -120,20 +120,10 @@ def test_resume_with_other_steps_or_without_a_sweep_is_refused(swept, maps, cfg,
 def test_cli_batch_sweep_interrupt_then_resume(maps, tmp_path, monkeypatch):
     import roughcli.runs.batch as batch_module
 
-    real = batch_module.run_batch
-
-    def interrupted(paths, cfg, *, on_file_done=None, **kwargs):
-        def hook(i, n, rec):
-            on_file_done(i, n, rec)
-            if i == 1:
-                raise KeyboardInterrupt
-
-        return real(paths, cfg, on_file_done=hook, **kwargs)
-
     out = tmp_path / "r.nc"
     args = ["batch", *map(str, maps), "--every", "5", "--solver", "fast", "-o", str(out),
             "--workers", "1", "--loads", "0.2,0.5,1,2"]
-    monkeypatch.setattr(batch_module, "run_batch", interrupted)
+    real = interrupt_after_first_file(monkeypatch, batch_module, "run_batch")
     r = runner.invoke(app, [*args, "-q"])
     assert r.exit_code == 130 and "--resume" in r.output
     assert list(load_batch(out)["file"].values) == [str(maps[0])]

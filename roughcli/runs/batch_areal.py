@@ -36,6 +36,7 @@ from roughcli.config import RunConfig
 from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughContactError
 from roughcli.io.hashing import regular_file_sha256
 from roughcli.runs.batch_dataset import (
+    BATCH_VARIABLE_ATTRS,
     attr_variable,
     batch_history,
     check_same_config,
@@ -52,9 +53,8 @@ _BATCH_ATTRS = ("history", "batch_config", "per_file_attributes", "batch_layout"
                 "Conventions", "source")
 # Per-file bookkeeping variables (units, long_name).
 _FILE_VARIABLES = {
-    "input_sha256": ("1", "SHA-256 of the input file"),
+    **{k: BATCH_VARIABLE_ATTRS[k] for k in ("input_sha256", "file_error")},  # as for sections
     "file_status": ("1", "ok: the file was read and solved; error: it could not"),
-    "file_error": ("1", "why the file could not be read or solved (empty when ok)"),
     "ny": ("1", "map size ny (-1: not read)"),
     "nx": ("1", "map size nx (-1: not read)"),
 }
