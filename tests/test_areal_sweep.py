@@ -90,6 +90,48 @@ def test_stiffness_against_dense_solve_and_finite_difference(monkeypatch, dense_
     assert (near.force - sol.force) / d == pytest.approx(k, rel=1e-3)
 
 
+def test_pcg_stiffness_is_a_lower_bound_within_its_error_bound(monkeypatch):
+    # the PCG value cell_area (2 1'x - x'Kx) lies below the exact k (numpy's dense solve)
+    # by at most the 1e-10 relative bound it stops at
+    import roughcli.solvers.areal as areal
+    from roughcli.solvers.areal import areal_stiffness, solve_areal
+
+    monkeypatch.setattr(areal, "STIFFNESS_DENSE_MAX", 0)
+    op, gap = _rough()
+    for g0 in (-0.0004, -0.0008):
+        sol = solve_areal(op, gap, g0=g0, tol=1e-12)
+        k, q = areal_stiffness(op, sol.contact)
+        idx = np.flatnonzero(sol.contact.ravel())
+        exact = np.linalg.solve(op.dense()[np.ix_(idx, idx)], np.ones(idx.size))
+        k_dense = op.cell_area * float(exact.sum())
+        assert k_dense * (1 - 1e-10) <= k <= k_dense * (1 + 1e-13)
+        # the response is accurate to about the square root of the bound
+        np.testing.assert_allclose(q.ravel()[idx], exact, rtol=0, atol=1e-4 * exact.max())
+        assert not q.ravel()[np.flatnonzero(~sol.contact.ravel())].any()
+
+
+@pytest.mark.parametrize("boundary", ["free", "periodic"])
+def test_eigenvalue_floor_bounds_every_principal_submatrix(boundary):
+    # numpy's eigenvalues of K_AA for random and clustered subsets of a 24 x 20 map
+    from roughcli.contact.areal import ArealOperator
+
+    op = ArealOperator(24, 20, 0.01, 0.015, E_PRIME, boundary)
+    dense = op.dense()
+    rng = np.random.default_rng(1)
+    subsets = [rng.choice(op.size, m, replace=False) for m in (5, 60, 300, op.size - 1)]
+    subsets.append(np.arange(100, 180))  # four whole rows and a bit
+    for idx in subsets:
+        low = float(np.linalg.eigvalsh(dense[np.ix_(idx, idx)]).min())
+        floor = op.eigenvalue_floor(idx.size)
+        assert 0 < floor <= low * (1 + 1e-9), (idx.size, floor, low)
+    if boundary == "periodic":
+        assert op.eigenvalue_floor(op.size) == 0.0  # the mean mode: K itself is singular
+        assert float(np.linalg.eigvalsh(dense).min()) == pytest.approx(0.0, abs=1e-12 * op.diagonal)
+    else:
+        whole = float(np.linalg.eigvalsh(dense).min())
+        assert 0 < op.eigenvalue_floor(op.size) <= whole * (1 + 1e-9)
+
+
 def _flat_map(tmp_path, n, dx, name="flat.h5"):
     return write_h5(tmp_path / name, {"heights": np.zeros((n, n))},
                     attrs={"dx": dx, "dy": dx, "length_unit": "mm", "height_unit": "mm"})

@@ -285,6 +285,25 @@ class ArealOperator:
         held = self._kernel.nbytes + self._spectrum.nbytes
         return held + (self._precond.nbytes if self._precond is not None else 0)
 
+    def eigenvalue_floor(self, nodes: int) -> float:
+        """A lower bound [mm/MPa] on the eigenvalues of K restricted to any ``nodes`` nodes.
+
+        Free boundary: K is a section of the circulant on the padded grid, whose
+        eigenvalues are the spectrum, so (Cauchy interlacing) the smallest of them bounds
+        every principal submatrix K_AA from below (about 0.16 K_00 for Love's kernel).
+        Periodic: the spectrum has the mean mode at zero; a vector on m of the N nodes
+        has at most m/N of its squared norm in the mean mode, hence the smallest positive
+        symbol times (1 - m/N) (0 when m = N: K itself is singular). Used to bound the
+        error of the frozen-set stiffness (:func:`roughcli.solvers.areal.areal_stiffness`).
+        """
+        spectrum = self._spectrum
+        if self.boundary == "free":
+            return max(float(spectrum.min()), 0.0)
+        positive = float(np.min(spectrum, where=spectrum > 0, initial=math.inf))
+        if not math.isfinite(positive):
+            return 0.0
+        return positive * max(0.0, 1.0 - nodes / self.size)
+
     # ------------------------------------------------------------------ products
     def matvec(self, pressure: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Displacement u = K p [mm] for pressures p [MPa] of shape (ny, nx).

@@ -118,7 +118,7 @@ def solve_areal(operator: ArealOperator, gap: np.ndarray, *, g0: float | None = 
 #: Frozen-set stiffness by Cholesky of the dense K_AA up to this many contact nodes, else
 #: by preconditioned conjugate gradients with K_AA applied by FFT and masking.
 STIFFNESS_DENSE_MAX = 3000
-#: Relative residual |K_AA q - 1| / |1| at which the PCG of the stiffness stops.
+#: The PCG of the stiffness stops when its bound on the relative error of k is below this.
 STIFFNESS_RTOL = 1e-10
 
 
@@ -131,6 +131,16 @@ def areal_stiffness(operator: ArealOperator, active: np.ndarray, *,
     the constant hardness, so they do not enter), hence
 
         k = cell_area * 1' K_AA^-1 1.
+
+    Up to :data:`STIFFNESS_DENSE_MAX` nodes by Cholesky of the dense K_AA (exact to
+    round-off). Above, by PCG on K_AA (FFT products and masking, preconditioned by the
+    inverse symbol), and k is the variational value cell_area (2 1'x - x'K x) of the
+    iterate x: it lies below the exact k by cell_area (x - q)'K(x - q) = cell_area
+    r'K_AA^-1 r <= cell_area |r|^2 / lambda (r = K x - 1, lambda the floor of K's
+    eigenvalues, :meth:`~roughcli.contact.areal.ArealOperator.eigenvalue_floor`), an
+    error quadratic in the residual; the PCG stops once that bound is at most
+    :data:`STIFFNESS_RTOL` of k, so k is exact to 1e-10 relative while the response q
+    is accurate to about the square root of that.
 
     Parameters
     ----------
@@ -152,7 +162,7 @@ def areal_stiffness(operator: ArealOperator, active: np.ndarray, *,
     ------
     SolverError
         K_AA not positive definite (Cholesky failed, or PCG met d'Kd <= 0), or the PCG
-        did not reach :data:`STIFFNESS_RTOL` within its budget.
+        did not bound the relative error of k by :data:`STIFFNESS_RTOL` within its budget.
     """
     import scipy.linalg
 
@@ -177,25 +187,38 @@ def areal_stiffness(operator: ArealOperator, active: np.ndarray, *,
             raise SolverError(f"Cholesky of K on {m} contact nodes failed ({exc}): K should "
                               f"be positive definite") from exc
         x = scipy.linalg.cho_solve(factor, ones, check_finite=False)
-    else:
-        full = np.zeros(operator.shape)
-        flat = full.ravel()
+        q[index] = x
+        return operator.cell_area * float(x.sum()), q.reshape(operator.shape)
+    floor = operator.eigenvalue_floor(m)
+    if not floor > 0:
+        raise SolverError(f"no positive bound on the eigenvalues of K on {m} of "
+                          f"{operator.size} nodes: the stiffness error cannot be bounded")
+    full = np.zeros(operator.shape)
+    flat = full.ravel()
 
-        def apply(v, fn):
-            full[:] = 0.0
-            flat[index] = v
-            return fn(full).ravel()[index]
+    def apply(v, fn):
+        full[:] = 0.0
+        flat[index] = v
+        return fn(full).ravel()[index]
 
-        x = np.zeros(m)
-        r = -ones  # K x - 1
+    # from zero: on the liner map's sweep a start from the previous step's response (at
+    # its best multiple), from the secant of two solutions or from the pressure took 1 to
+    # 2 more products than zero at every step (the set grows ~45 % per step)
+    x = np.zeros(m)
+    r = -ones  # K x - 1
+    limit = max_iter if max_iter is not None else 500 + 10 * int(math.sqrt(m))
+
+    def settled():
+        # the variational value and its error bound, both per cell area
+        value = float(x.sum()) - float(x @ r)
+        return value, float(r @ r) / floor <= STIFFNESS_RTOL * value
+
+    value, done = settled()
+    if not done:
         z = apply(r, operator.preconditioner)
         rz = float(r @ z)
         d = -z
-        limit = max_iter if max_iter is not None else 500 + 10 * int(math.sqrt(m))
-        stop = STIFFNESS_RTOL * math.sqrt(m)
         for _ in range(limit):
-            if float(np.linalg.norm(r)) <= stop:
-                break
             kd = apply(d, operator.matvec)
             dkd = float(d @ kd)
             if not dkd > 0:
@@ -204,13 +227,15 @@ def areal_stiffness(operator: ArealOperator, active: np.ndarray, *,
             alpha = rz / dkd
             x += alpha * d
             r += alpha * kd
+            value, done = settled()
+            if done:
+                break
             z = apply(r, operator.preconditioner)
             rz_new = float(r @ z)
             d = -z + (rz_new / rz) * d
             rz = rz_new
         else:
-            if float(np.linalg.norm(r)) > stop:
-                raise SolverError(f"stiffness PCG on {m} contact nodes did not reach the relative "
-                                  f"residual {STIFFNESS_RTOL:g} in {limit} steps")
+            raise SolverError(f"stiffness PCG on {m} contact nodes did not bound the relative "
+                              f"error of k by {STIFFNESS_RTOL:g} in {limit} steps")
     q[index] = x
-    return operator.cell_area * float(x.sum()), q.reshape(operator.shape)
+    return operator.cell_area * value, q.reshape(operator.shape)
