@@ -64,11 +64,32 @@ def test_power_fit_recovers_coefficients(a, omega, z):
 
     t = np.linspace(0.5, 3.0, 12)
     fit = fit_power_law(ContactLawPoints(t, a * (omega - t) ** z))
-    assert fit.A == pytest.approx(a, rel=1e-6)
-    assert fit.omega == pytest.approx(omega, rel=1e-6)
-    assert fit.z == pytest.approx(z, rel=1e-6)
-    assert fit.residual < 1e-6 and not fit.omega_at_bound
+    # exact points: the fit is polished to round-off, not to the scalar search's 1e-8
+    assert fit.A == pytest.approx(a, rel=1e-9)
+    assert fit.omega == pytest.approx(omega, rel=1e-11)
+    assert fit.z == pytest.approx(z, rel=1e-10)
+    assert fit.residual < 1e-11 and not fit.omega_at_bound
     np.testing.assert_allclose(fit.pressure([omega + 1.0]), [0.0])  # 0 above Omega
+
+
+def test_power_fit_of_noisy_points_is_the_least_squares_minimum():
+    # numpy's straight lines (polyfit) over a fine grid of Omega: none beats the fit, and
+    # the grid's best Omega is within a grid step of it
+    from roughcli.lubrication.laws import ContactLawPoints, fit_power_law
+
+    t = np.linspace(0.5, 3.0, 12)
+    noise = np.random.default_rng(4).normal(0.0, 0.05, t.size)
+    p = 12.5 * (4.2 - t) ** 3.7 * np.exp(noise)
+    fit = fit_power_law(ContactLawPoints(t, p))
+    grid = 3.0 + np.geomspace(1e-3, 20.0, 20001)
+    rms = []
+    for omega in grid:
+        x = np.log(omega - t)
+        coef = np.polyfit(x, np.log(p), 1)
+        rms.append(float(np.sqrt(np.mean((np.polyval(coef, x) - np.log(p)) ** 2))))
+    best = int(np.argmin(rms))
+    assert fit.residual <= rms[best] * (1 + 1e-12)
+    assert grid[best - 1] <= fit.omega <= grid[best + 1]
 
 
 def test_fits_need_points():

@@ -22,6 +22,9 @@ with p_c > 0, a finite h and a positive contact fraction enter a fit.
 
 References
 ----------
+Golub, G. H., Pereyra, V. (1973) The differentiation of pseudo-inverses and nonlinear least
+squares problems whose variables separate. SIAM J. Numer. Anal. 10(2), 413-432,
+doi:10.1137/0710036.
 Greenwood, J. A., Tripp, J. H. (1970) The contact of two nominally flat rough surfaces.
 Proc. Instn Mech. Engrs 185, 625-633, doi:10.1243/PIME_PROC_1970_185_069_02.
 """
@@ -177,22 +180,35 @@ def fit_greenwood_tripp(points: ContactLawPoints, contact_modulus: float) -> Gre
 
 
 def _power_profile(t, lp, omega):
-    """Best (ln A, z) for a fixed Omega: linear least squares of ln p on ln(Omega - t)."""
-    x = np.log(omega - t)
-    design = np.column_stack([np.ones_like(x), x])
-    coef, *_ = np.linalg.lstsq(design, lp, rcond=None)
-    res = lp - design @ coef
-    return coef, float(res @ res)
+    """Best (ln A, z) for a fixed Omega and the sum of squares: the straight line of least
+    squares through (ln(Omega - t), ln p) in closed form; also the sum's derivative
+    d/d Omega (by the envelope theorem the partial one at the best ln A and z)."""
+    d = omega - t
+    x = np.log(d)
+    xm = float(x.sum()) / x.size
+    dx = x - xm
+    sxx = float(dx @ dx)
+    if sxx > 0:
+        z = float(dx @ lp) / sxx
+        log_a = float(lp.sum()) / lp.size - z * xm
+    else:  # every point at the same h/sigma: the minimum-norm line, as lstsq gives it
+        design = np.column_stack([np.ones_like(x), x])
+        (log_a, z), *_ = np.linalg.lstsq(design, lp, rcond=None)
+    res = log_a + z * x - lp
+    return (float(log_a), float(z)), float(res @ res), 2.0 * z * float(res @ (1.0 / d))
 
 
 def fit_power_law(points: ContactLawPoints) -> PowerLawFit:
     """Least squares of ln p_c on ln A + z ln(Omega - h/sigma), Omega > max h/sigma.
 
-    Omega is found by a bounded scalar search of the profile (the best ln A and z for each
-    Omega are linear least squares), then the three parameters are polished together by
-    :func:`scipy.optimize.least_squares`. Needs :data:`MIN_POINTS` points.
+    Variable projection (Golub & Pereyra 1973): for each Omega the best ln A and z are a
+    straight-line fit in closed form, so only the profile S(Omega) of the sum of squares
+    is searched, by a bounded scalar search on d = Omega - max h/sigma on a log scale,
+    then polished to round-off by Brent's root finder on dS/d Omega where it changes sign
+    around that minimum (S's minimum is the minimum over all three parameters). Needs
+    :data:`MIN_POINTS` points.
     """
-    from scipy.optimize import least_squares, minimize_scalar
+    from scipy.optimize import brentq, minimize_scalar
 
     nan = PowerLawFit(math.nan, math.nan, math.nan, math.nan, points.size, points.range)
     if points.size < MIN_POINTS:
@@ -202,21 +218,41 @@ def fit_power_law(points: ContactLawPoints) -> PowerLawFit:
     scale = max(1.0, float(np.ptp(t)))
     # search the offset d = Omega - t_max on a log scale, so that Omega near t_max is reachable
     lo, hi = math.log(1e-6 * scale), math.log(OMEGA_SPAN)
-    found = minimize_scalar(lambda s: _power_profile(t, lp, t_max + math.exp(s))[1],
-                            bounds=(lo, hi), method="bounded",
+
+    def profile(s):
+        return _power_profile(t, lp, t_max + math.exp(s))
+
+    found = minimize_scalar(lambda s: profile(s)[1], bounds=(lo, hi), method="bounded",
                             options={"xatol": 1e-10, "maxiter": 500})
-    omega = t_max + math.exp(found.x)
-    (log_a, z), _ = _power_profile(t, lp, omega)
+    s_best = float(found.x)
 
-    def residuals(q):
-        return q[0] + q[1] * np.log(np.clip(q[2] - t, 1e-300, None)) - lp
+    def slope(s):  # dS/ds = dS/d Omega * d
+        return profile(s)[2] * math.exp(s)
 
-    polished = least_squares(residuals, [log_a, z, omega], xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                             bounds=([-np.inf, -np.inf, t_max * (1 + 1e-12) + 1e-300],
-                                     [np.inf, np.inf, t_max + OMEGA_SPAN]),
-                             method="trf")
-    log_a, z, omega = (float(v) for v in polished.x)
-    res = residuals(polished.x)
+    # bracket the sign change of the slope around the scalar search's minimum (down to
+    # Omega = t_max (1 + 1e-12), up to the span)
+    floor = math.log(max(1e-12 * abs(t_max), 1e-300))
+    width = 1e-6 * (1.0 + abs(s_best))
+    a, step = max(floor, s_best - width), width
+    ga = slope(a)
+    while ga > 0 and a > floor:
+        a, step = max(floor, a - step), 4 * step
+        ga = slope(a)
+    b, step = min(hi, s_best + width), width
+    gb = slope(b)
+    while gb < 0 and b < hi:
+        b, step = min(hi, b + step), 4 * step
+        gb = slope(b)
+    if ga <= 0 <= gb:
+        if ga < 0 < gb:
+            s_best = brentq(slope, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                            maxiter=200)
+        else:
+            s_best = a if ga == 0 else b
+    else:  # S still falls at an end of the range: the minimum is that end
+        s_best = a if ga > 0 else b
+    omega = t_max + math.exp(s_best)
+    (log_a, z), ssr, _ = _power_profile(t, lp, omega)
     at_bound = bool(omega >= t_max + OMEGA_SPAN * (1 - 1e-6) or found.x >= hi - 1e-6)
-    return PowerLawFit(math.exp(log_a), omega, z, float(np.sqrt(np.mean(res**2))), points.size,
+    return PowerLawFit(math.exp(log_a), omega, z, math.sqrt(ssr / t.size), points.size,
                        points.range, at_bound)
