@@ -443,3 +443,24 @@ def test_max_iter_bounds_the_whole_solve(control, hardness, monkeypatch):
     # 2 per iteration, the start's product, the last fresh test, the post-check, and
     # under a cap the all-plastic bound of the load search
     assert len(products) <= 2 * 3 + 4
+
+
+@pytest.mark.slow
+def test_capped_load_control_on_the_benchmark_map_converges():
+    # bench_areal.py's self-affine 702^2 map at 100 MPa under H = 3000 MPa: with the
+    # conjugacy kept across entering nodes under a cap too, the load search's inner solves
+    # stopped converging ("the approach for the force was not found in 50 solves"); the
+    # capped run restarts as Polonsky & Keer do. Force and cap against their definitions.
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_areal import E_PRIME as E_BENCH
+    from bench_areal import SIDE, self_affine
+
+    n = 702
+    op = ArealOperator(n, n, SIDE / n, SIDE / n, E_BENCH, "free")
+    sol = solve_areal(op, -self_affine(n), force=100.0 * op.area, hardness=3000.0)
+    assert sol.status == 0, sol.message
+    assert sol.force == pytest.approx(100.0 * SIDE**2, rel=1e-9)
+    assert sol.pressure.max() == 3000.0 and sol.plastic.any()

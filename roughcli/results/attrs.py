@@ -237,7 +237,8 @@ def areal_sweep_attrs(prep, control: str, steps, solver: str, command_line: str 
                    "next starts cold",
         stiffness_method="cell_area x 1' K_AA^-1 1 on the step's elastic contact nodes A "
                          "(0 < p < H; frozen set, exact; SPEC Sec. 12): Cholesky of K_AA up "
-                         "to 3000 nodes, else PCG with K_AA by FFT and masking",
+                         "to 3000 nodes, else PCG with K_AA by FFT and masking, its "
+                         "variational value stopped once its error bound is 1e-10 of k",
         stiffness_fd_check_method="|(F[i+1]-F[i])/(g0[i]-g0[i+1]) - k[i]| / k[i] where steps "
                                   "i and i+1 have the same contact set; NaN elsewhere",
         kappa_fit="least squares through the origin of contact_fraction against "

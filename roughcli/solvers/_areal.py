@@ -695,11 +695,13 @@ class _PolonskyKeerRun:
             p[enter] = np.clip(old - tau * (w[enter] + self.g0), 0.0, h)
             fix_idx.append(enter)
             fix_val.append(p[enter] - old)
-        # the next direction stays conjugate to this one even when nodes entered (the
-        # original method restarts along the steepest descent then): the line search is
-        # exact along any direction, and on the liner map's 702^2 sweep it takes 13 %
-        # fewer steps warm and 16 % fewer cold (docs/solver.md, "Areal solver")
-        self.delta = 1.0
+        # elastic: the next direction stays conjugate to this one even when nodes entered
+        # (the original method restarts along the steepest descent then): the line search
+        # is exact along any direction, and on the liner map's 702^2 sweep it takes 13 %
+        # fewer steps warm and 16 % fewer cold (docs/solver.md, "Areal solver"); under a
+        # cap the restart stays (kept, the inner solves of a capped load search on
+        # bench_areal.py's 702^2 map at 100 MPa, H = 3000 MPa, stopped converging)
+        self.delta = 0.0 if enter.size and self.capped else 1.0
         self.stable = not enter.size and not clipped.any()
         fix_idx = np.concatenate(fix_idx)
         fix_val = np.concatenate(fix_val)
