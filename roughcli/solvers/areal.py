@@ -203,7 +203,8 @@ def areal_stiffness(operator: ArealOperator, active: np.ndarray, *,
 
     # from zero: on the liner map's sweep a start from the previous step's response (at
     # its best multiple), from the secant of two solutions or from the pressure took 1 to
-    # 2 more products than zero at every step (the set grows ~45 % per step)
+    # 3 more products at every step (the set grows ~45 % per step;
+    # benchmarks/areal_sweep_starts.py)
     x = np.zeros(m)
     r = -ones  # K x - 1
     limit = max_iter if max_iter is not None else 500 + 10 * int(math.sqrt(m))
