@@ -20,6 +20,7 @@ commit's figures; the default is this checkout.
     python benchmarks/areal_memory.py --sizes 4096 --boundaries free
     python benchmarks/areal_memory.py --code /work/main      # the same on main
     python benchmarks/areal_memory.py --one 512 free         # one library solve, this process
+    python benchmarks/areal_memory.py --one 8192 free --progress   # with one line per step
 """
 
 from __future__ import annotations
@@ -37,8 +38,11 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 
 
-def one(n: int, boundary: str, workers: int = 1) -> dict:
-    """The library solve in this process: peak RSS and the answer's figures."""
+def one(n: int, boundary: str, workers: int = 1, progress: bool = False) -> dict:
+    """The library solve in this process: peak RSS and the answer's figures.
+
+    ``progress``: one stderr line per Polonsky-Keer step (step, residual / threshold, CPU
+    and wall seconds so far), for the long 8192^2 run."""
     import scipy.fft
 
     sys.path.insert(0, str(HERE))
@@ -57,7 +61,13 @@ def one(n: int, boundary: str, workers: int = 1) -> dict:
     t, c = time.perf_counter(), time.process_time()
     with scipy.fft.set_workers(workers):
         op = ArealOperator(n, n, SIDE / n, SIDE / n, E_PRIME, boundary)
-        s = solve_areal(op, gap, force=10.0 * op.area, tol=1e-9)
+        def report(step, max_iter, residual):
+            print(f"step {step:4d}  residual/threshold {residual:9.3g}  "
+                  f"CPU {time.process_time() - c:8.1f} s  wall {time.perf_counter() - t:8.1f} s",
+                  file=sys.stderr, flush=True)
+
+        s = solve_areal(op, gap, force=10.0 * op.area, tol=1e-9,
+                        on_iteration=report if progress else None)
     peak = _status_mib("VmHWM")
     return {"n": n, "boundary": boundary, "baseline_mib": base, "peak_mib": peak,
             "b_per_node": (peak - base) * 2**20 / n / n, "wall_s": time.perf_counter() - t,
@@ -120,11 +130,13 @@ def main(argv=None) -> int:
     ap.add_argument("--code", type=Path, default=REPO, help="checkout whose roughcli runs")
     ap.add_argument("--no-cli", action="store_true", help="library solves only")
     ap.add_argument("--workers", type=int, default=1, help="scipy.fft threads (library)")
+    ap.add_argument("--progress", action="store_true",
+                    help="with --one: print every step to stderr")
     ap.add_argument("--one", nargs=2, metavar=("N", "BOUNDARY"),
                     help="one library solve in this process, printed as JSON")
     args = ap.parse_args(argv)
     if args.one:
-        print(json.dumps(one(int(args.one[0]), args.one[1], args.workers)))
+        print(json.dumps(one(int(args.one[0]), args.one[1], args.workers, args.progress)))
         return 0
     code = args.code.resolve()
     print(f"# roughcli from {code}; load average {os.getloadavg()[0]:.1f}")
