@@ -364,3 +364,37 @@ def test_progress_bar_shows_the_time_left_and_the_detail(monkeypatch):
     assert "solving sections" in text and "3/4" in text
     assert re.search(r"eta \d+:\d\d:\d\d|eta -:--:--", text), text
     assert "iteration 9: residual 1.1 x tol" in text
+
+
+# --- issue 20 leftovers: titles, widths ------------------------------------------------------
+
+
+def test_single_profile_title_says_single_profile(cli, tmp_path):
+    """A 1-D input has one section: the title said "5 evenly spaced rows"."""
+    path = write_csv(tmp_path / "p.csv", small_heights_um(1, 48))
+    res = cli("solve", path, "-o", "p.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("p.csv: displacement control, E' = 230769 MPa, l = 1.0 mm, solver fast; "
+            "sections: the single profile (a 1-D input: one section, y = 0)") \
+        in " ".join(stderr_of(res).split())
+    assert "evenly spaced" not in stderr_of(res)
+
+
+def test_small_map_title_says_every_row(cli, tmp_path):
+    path = write_csv(tmp_path / "m3.csv", small_heights_um(3, 48))
+    res = cli("solve", path, "-o", "m3.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("sections: every row (the map has 3 rows, at most the 5 solved by default)"
+            in " ".join(stderr_of(res).split()))
+
+
+def test_columns_sets_the_table_width_in_a_pipe(cli, small_map_csv):
+    """stderr is not a terminal under the runner; COLUMNS is still the width asked for."""
+    res = cli("solve", small_map_csv, "--sections", "0", "-o", "w.nc", env={"COLUMNS": "70"})
+    assert res.exit_code == 0, stderr_of(res)
+    err = stderr_of(res)
+    table = [ln for ln in err.splitlines() if ln[:1] in "┏┃┡│└"]
+    assert table and max(len(ln) for ln in table) <= 70
+    assert "columns not shown at this width: peak, penetr., |p e|, time" in unwrap(err)
+    wide = cli("solve", small_map_csv, "--sections", "0", "-o", "w2.nc", env={"COLUMNS": "200"})
+    assert "columns not shown" not in stderr_of(wide)

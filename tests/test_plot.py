@@ -7,6 +7,7 @@ bytes, pixel size = figure size x dpi).
 
 import math
 import shutil
+from pathlib import Path
 
 import matplotlib.image
 import numpy as np
@@ -336,29 +337,37 @@ def test_open_result_errors(tmp_path):
 
 
 def test_default_plot_paths(tmp_path, monkeypatch):
+    # next to the result, not in the current folder (issue 20)
     monkeypatch.chdir(tmp_path)
-    assert default_plot_path("/data/liner.contact.nc") == tmp_path / "liner.contact.png"
-    assert default_plot_path("/data/liner.contact.nc", 0.4) == tmp_path / "liner.contact.y0.4.png"
+    assert default_plot_path("/data/liner.contact.nc") == Path("/data/liner.contact.png")
+    assert default_plot_path("/data/liner.contact.nc", 0.4) == Path("/data/liner.contact.y0.4.png")
+    assert default_plot_path("liner.contact.nc") == Path("liner.contact.png")
 
 
 # --- the command --------------------------------------------------------------------------
 
 def test_plot_command_default_names_and_overwrite(results, tmp_path, monkeypatch):
+    """The default figure goes next to the result (not into the current folder); an
+    explicit -o is taken as given (relative to the current folder)."""
+    where = tmp_path / "results"
+    where.mkdir()
+    result = shutil.copy(results["liner"], where / "liner.contact.nc")
     monkeypatch.chdir(tmp_path)
-    res = runner.invoke(app, ["plot", str(results["liner"]), "--dpi", "40"])
+    res = runner.invoke(app, ["plot", str(result), "--dpi", "40"])
     assert res.exit_code == 0, res.output
-    assert _png_shape(tmp_path / "liner.contact.png")[:2] == (272, 480)  # 12 x 6.8 in at 40 dpi
-    res = runner.invoke(app, ["plot", str(results["liner"]), "--section", "0.4", "--dpi", "40"])
+    assert _png_shape(where / "liner.contact.png")[:2] == (272, 480)  # 12 x 6.8 in at 40 dpi
+    res = runner.invoke(app, ["plot", str(result), "--section", "0.4", "--dpi", "40"])
     assert res.exit_code == 0, res.output
-    assert _png_shape(tmp_path / "liner.contact.y0.4.png")[:2] == (192, 360)  # 9 x 4.8 in
-    res = runner.invoke(app, ["plot", str(results["liner"]), "--section", "0.4"])
+    assert _png_shape(where / "liner.contact.y0.4.png")[:2] == (192, 360)  # 9 x 4.8 in
+    res = runner.invoke(app, ["plot", str(result), "--section", "0.4"])
     assert res.exit_code == 2
     assert "exists: pass --overwrite to replace it" in res.output
-    res = runner.invoke(app, ["plot", str(results["liner"]), "--section", "0.4", "--absolute",
+    res = runner.invoke(app, ["plot", str(result), "--section", "0.4", "--absolute",
                               "-o", "abs.svg", "--overwrite", "-q"])
     assert res.exit_code == 0 and (tmp_path / "abs.svg").read_text().count("pressure p [MPa]") == 1
-    assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "abs.svg", "liner.contact.png", "liner.contact.y0.4.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["abs.svg", "results"]
+    assert sorted(p.name for p in where.iterdir()) == [
+        "liner.contact.nc", "liner.contact.png", "liner.contact.y0.4.png"]
 
 
 @pytest.mark.parametrize(("name", "args", "message"), [

@@ -74,9 +74,19 @@ def stderr_console():
     # emoji=False: user text such as `--loads 1:100:8` or a file `run:100:a.csv` is never
     # turned into an emoji (rich reads `:100:` as one even with markup=False)
     console = Console(stderr=True, highlight=False, emoji=False)
-    if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
+    if not console.is_terminal and not _columns():
+        # a log file or CI: do not squeeze tables into 80 columns; COLUMNS, where set,
+        # is the width asked for (a pipe, a test) and rich has already taken it
         console.width = 160
     return console
+
+
+def _columns() -> int | None:
+    """``COLUMNS`` as a width, or None when unset or not a positive integer."""
+    import os
+
+    text = os.environ.get("COLUMNS", "").strip()
+    return int(text) if text.isdigit() and int(text) > 0 else None
 
 
 def fail(message: str, code: int = EXIT_BAD_INPUT):

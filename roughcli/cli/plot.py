@@ -16,11 +16,11 @@ __all__ = ["plot"]
 def plot(
     result: Annotated[Path, typer.Argument(help="Result file written by `roughcontact solve` (.nc).",
                                            show_default=False)],
-    output: Annotated[Path | None, typer.Option("-o", "--output", help="Figure file: .png, .pdf or .svg (default: <result stem>.png, or <result stem>.y<Y>.png with --section).")] = None,
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Figure file: .png, .pdf or .svg (default: <result stem>.png next to the result file, or <result stem>.y<Y>.png with --section).")] = None,
     section: Annotated[float | None, typer.Option(help="y of one solved section in mm: the paper's gap and pressure figure (needs solve --fields). Without it (the default): the overview page.")] = None,
     absolute: Annotated[bool, typer.Option(help="Section figure in physical units (mm, MPa) instead of the paper's normalisation.")] = False,
     stress: Annotated[bool, typer.Option("--stress", help="With --section: the von Mises field under the section (needs solve --stress --fields).")] = False,
-    contact_law: Annotated[bool, typer.Option("--contact-law", help="A sweep file: p_c(h/sigma) with the Greenwood-Tripp and power fits, and conductance against load (default path <result stem>.law.png).")] = False,
+    contact_law: Annotated[bool, typer.Option("--contact-law", help="A sweep file: p_c(h/sigma) with the Greenwood-Tripp and power fits, and conductance against load (default: <result stem>.law.png next to the result).")] = False,
     dpi: Annotated[float, typer.Option(help="Resolution of PNG output, dots per inch.")] = 150.0,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing figure file.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Do not print the written path.")] = False,

@@ -162,10 +162,12 @@ def new_figure(width, height):
 # --- writing ------------------------------------------------------------------------------
 
 def default_plot_path(result_path, y: float | None = None, suffix: str = ".png") -> Path:
-    """``<result stem>.png``, or ``<result stem>.y<Y>.png`` for a section, in the current
-    folder (as ``solve`` puts its default output)."""
-    stem = Path(result_path).stem if y is None else f"{Path(result_path).stem}.y{y:g}"
-    return Path.cwd() / (stem + suffix)
+    """``<result stem>.png``, or ``<result stem>.y<Y>.png`` for a section, next to the
+    result file (a figure belongs with the result it draws, wherever the command is run
+    from; ``-o`` puts it anywhere else)."""
+    result_path = Path(result_path)
+    stem = result_path.stem if y is None else f"{result_path.stem}.y{y:g}"
+    return result_path.with_name(stem + suffix)
 
 
 def check_figure_path(path, overwrite: bool = False) -> tuple[Path, str]:

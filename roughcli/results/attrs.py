@@ -117,7 +117,7 @@ def run_attrs(prep, command_line: str | None = None) -> dict:
         **described(cfg, "loading.boundary"),
         "sections_chosen": describe_choice(SectionChoice(
             positions=cfg.sections.positions, every=cfg.sections.every,
-            all=bool(cfg.sections.all))),
+            all=bool(cfg.sections.all)), ny=int(prep.heightmap.full_shape[0])),
         **described(cfg, "solver.name", "solver.tol"),
         "solver_max_iter": _max_iter(cfg),
         **stress_attrs(cfg),

@@ -63,14 +63,24 @@ def default_rows(ny: int) -> np.ndarray:
     return np.floor(j * (ny - 1) / (DEFAULT_SECTIONS - 1) + 0.5).astype(int)
 
 
-def describe_choice(choice: SectionChoice) -> str:
-    """How the sections were chosen, in words (for the table title and the file)."""
+def describe_choice(choice: SectionChoice, ny: int | None = None) -> str:
+    """How the sections were chosen, in words (for the table title and the file).
+
+    ``ny``: the map's rows, where known: a single profile has its one section whatever
+    the choice, and a map of at most :data:`DEFAULT_SECTIONS` rows has every row solved
+    by default (:func:`default_rows`); the words say so instead of "5 evenly spaced".
+    """
+    if ny == 1:
+        return "the single profile (a 1-D input: one section, y = 0)"
     if choice.all:
         return "every row (--all-sections)"
     if choice.every is not None:
         return f"every {choice.every}-th row (--every {choice.every})"
     if choice.positions is not None:
         return "y = " + ", ".join(f"{p:g}" for p in choice.positions) + " mm"
+    if ny is not None and ny <= DEFAULT_SECTIONS:
+        return (f"every row (the map has {ny} rows, at most the {DEFAULT_SECTIONS} solved by "
+                f"default)")
     return DEFAULT_SECTIONS_RULE
 
 
