@@ -104,7 +104,7 @@ def test_strict_exits_1_when_a_section_fails(tmp_path):
     assert row["force"] == "nan" and int(row["status"]) != 0
     proc = run(*args, "-o", "b.nc", "--strict", cwd=tmp_path)
     assert proc.returncode == 1
-    assert "roughcontact: warning: 1 of 1 sections failed: y=0 (Clarabel returned status " \
+    assert "roughcontact: warning: 1 of 1 sections failed: y = 0 mm (Clarabel returned status " \
            "'user_limit')" in proc.stderr
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:  # written all the same
         assert int(ds.status.values[0]) not in (0, 1, 2)

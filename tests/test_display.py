@@ -398,3 +398,44 @@ def test_columns_sets_the_table_width_in_a_pipe(cli, small_map_csv):
     assert "columns not shown at this width: peak, penetr., |p e|, time" in unwrap(err)
     wide = cli("solve", small_map_csv, "--sections", "0", "-o", "w2.nc", env={"COLUMNS": "200"})
     assert "columns not shown" not in stderr_of(wide)
+
+
+# --- warnings: one line for many sections ------------------------------------------------------
+
+
+def _holes_map(tmp_path):
+    z = small_heights_um(16, 48)
+    z[2:12, 10:30] = np.nan  # rows 2..11 (y = 0.02 .. 0.11 mm): 20 invalid points each
+    return write_csv(tmp_path / "holes.csv", z)
+
+
+def test_skipped_sections_are_one_warning_listing_them(cli, tmp_path):
+    res = cli("solve", _holes_map(tmp_path), "--all-sections", "-o", "h.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert ("roughcontact: warning: 10 of 16 sections skipped for invalid points (y = 20, 30, "
+            "40, 50, 60 um and 5 more); the first, y = 20 um: 20 consecutive invalid points at "
+            "x = 0.1 to 0.29 mm exceed --max-gap 5; raise it to interpolate across, or use "
+            "other sections") in err
+    assert err.count("consecutive invalid points") == 1  # not once more per failed section
+    assert "roughcontact: warning: 10 of 16 sections failed: 10 skipped for invalid points " \
+           "(above)" in err
+
+
+def test_edge_warning_quotes_the_range_of_shares_and_rounds_y(cli):
+    import xarray as xr
+
+    res = cli("solve", SAMPLE_DATA / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+              "--every", "4", "-o", "e.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "e.nc") as ds:
+        share = ds["edge_load_share"].values
+        over = share > float(ds.attrs["edge_load_threshold"])
+        ys, flagged = ds["y"].values[over], share[over]
+    assert over.sum() == 7 and round(flagged.min(), 2) != round(flagged.max(), 2)
+    shown = ", ".join(f"{1000 * y:.4g}" for y in ys[:5])  # 0.3926 mm -> 392.6 um
+    low, high = round(100 * flagged.min()), round(100 * flagged.max())
+    assert (f"roughcontact: warning: 7 of 176 sections (y = {shown} um and 2 more): edge "
+            f"loading: {low}-{high}% of the force is on the outer 10% of the section") \
+        in unwrap(stderr_of(res))
+    assert (low, high) == (36, 41)  # the liner's flagged sections (paper-liner.toml)

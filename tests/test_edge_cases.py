@@ -167,8 +167,8 @@ def test_non_convergence_is_recorded_and_the_run_goes_on(cli, tmp_path, rough_cs
     assert np.all(np.isfinite(ds["highest_asperity"].values))  # known without a solve
     assert all(str(m).startswith("Clarabel returned status") for m in ds["status_message"].values)
     err = unwrap(stderr_of(res))  # rich wraps the line at 160 columns (see test_errors)
-    assert re.search(r"roughcontact: warning: 3 of 3 sections failed: y=0 \(Clarabel returned "
-                     r"status .*\), y=0\.03 \(.*\), y=0\.05 \(.*\)", err), err
+    assert re.search(r"roughcontact: warning: 3 of 3 sections failed: y = 0 mm \(Clarabel returned "
+                     r"status .*\), y = 30 um \(.*\), y = 50 um \(.*\)", err), err
 
 
 def test_strict_exits_1_and_still_writes(cli, tmp_path, rough_csv):
@@ -234,7 +234,7 @@ def test_one_failing_section_among_good_ones(cli, tmp_path, rough_csv, monkeypat
     row = dict(zip(header, lines[2].split(",")))
     assert row["status"] == str(codes[1])
     assert row["force"] == "nan"
-    assert re.search(r"1 of 3 sections failed: y=0\.02 \(" + message.split(":")[0],
+    assert re.search(r"1 of 3 sections failed: y = 20 um \(" + message.split(":")[0],
                      unwrap(stderr_of(res)))
     assert codes[1] == status
 

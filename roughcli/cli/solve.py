@@ -116,9 +116,7 @@ def solve(
         stderr_console().print(f"roughcontact: note: {filled} invalid points filled by linear "
                                f"interpolation along x (--missing interpolate)", markup=False)
     if skipped:
-        stderr_console().print(f"roughcontact: warning: {len(skipped)} sections skipped for "
-                               f"invalid points: {prep.missing[skipped[0]].message}",
-                               markup=False, soft_wrap=True)
+        stderr_console().print(skipped_warning(prep, skipped), markup=False, soft_wrap=True)
 
     console = stderr_console()
     done = [0]
@@ -146,26 +144,60 @@ def solve(
                       f"({length(peak)}); lower --g0 (in mm: 0.2 Sq = {0.2 * prep.sq:.4g} mm "
                       f"= {length(0.2 * prep.sq)}) or give --load",
                       markup=False, soft_wrap=True)
-    edge_sections = result.dataset.attrs.get("edge_load_sections", "none")
-    if edge_sections != "none":
-        ys = edge_sections.split(", ")
-        shown = ", ".join(ys[:5]) + " mm" + (f" and {len(ys) - 5} more" if len(ys) > 5 else "")
-        from roughcli.cli._tables import flat_edge_hint
-
-        console.print(f"roughcontact: warning: {len(ys)} of {total} sections (y = {shown}): "
-                      f"{result.dataset.attrs['edge_load_warning']}"
-                      f"{flat_edge_hint(result.dataset.attrs)}", markup=False, soft_wrap=True)
+    if result.dataset.attrs.get("edge_load_sections", "none") != "none":
+        console.print(edge_load_line(result.dataset, total), markup=False, soft_wrap=True)
     if not quiet or summary in (SummaryFormat.json, SummaryFormat.csv):
         print_summary(result.dataset, summary, console, written, all_rows=all_rows)
     if failed:
-        listing = ", ".join(f"y={s.y:g} ({s.status_message})" for s in failed[:10])
-        more = f" and {len(failed) - 10} more" if len(failed) > 10 else ""
-        console.print(f"roughcontact: warning: {len(failed)} of {total} sections failed: "
-                      f"{listing}{more}", markup=False, soft_wrap=True)
+        console.print(failed_line(failed, total, set(skipped)), markup=False, soft_wrap=True)
         report_internal_errors(console, [(f"y={s.y:g}", s.status, s.status_message,
                                           s.traceback) for s in failed], debug)
         if strict:
             raise typer.Exit(EXIT_FAILED_SECTIONS)
+
+
+def skipped_warning(prep, skipped) -> str:
+    """One warning for every section skipped for invalid points: their y (the first five,
+    then how many more) and the first one's reason (the others' are in status_message)."""
+    from roughcli.results.report import format_length, format_lengths
+
+    dy = prep.heightmap.dy
+    first = prep.missing[skipped[0]].message
+    why = first.split(" skipped: ", 1)[-1]
+    return (f"roughcontact: warning: {len(skipped)} of {len(prep.rows)} sections skipped for "
+            f"invalid points (y = {format_lengths([k * dy for k in skipped])}); the first, "
+            f"y = {format_length(skipped[0] * dy)}: {why}")
+
+
+def edge_load_line(ds, total: int) -> str:
+    """The edge-loading warning of a solve: which sections (y in display units, the first
+    five) and the range of their shares (the file's ``edge_load_warning``)."""
+    import numpy as np
+
+    from roughcli.cli._tables import flat_edge_hint
+    from roughcli.results.report import format_lengths
+
+    share = np.asarray(ds["edge_load_share"].values, dtype=float)
+    over = np.isfinite(share) & (share > float(ds.attrs["edge_load_threshold"]))
+    ys = np.asarray(ds["y"].values, dtype=float)[over]
+    return (f"roughcontact: warning: {len(ys)} of {total} sections (y = {format_lengths(ys)}): "
+            f"{ds.attrs['edge_load_warning']}{flat_edge_hint(ds.attrs)}")
+
+
+def failed_line(failed, total: int, skipped_rows: set) -> str:
+    """One warning for the failed sections: those skipped for invalid points are counted
+    (their warning came first), the others listed with y and status (the first five)."""
+    from roughcli.results.report import format_length
+
+    others = [s for s in failed if s.row not in skipped_rows]
+    parts = []
+    if len(others) < len(failed):
+        parts.append(f"{len(failed) - len(others)} skipped for invalid points (above)")
+    if others:
+        listing = ", ".join(f"y = {format_length(s.y)} ({s.status_message})" for s in others[:5])
+        more = f" and {len(others) - 5} more" if len(others) > 5 else ""
+        parts.append(f"{listing}{more}")
+    return f"roughcontact: warning: {len(failed)} of {total} sections failed: {'; '.join(parts)}"
 
 
 def print_summary(ds, fmt, console, written=None, *, all_rows: bool = False):

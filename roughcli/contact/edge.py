@@ -148,8 +148,12 @@ def default_threshold(window: float = DEFAULT_WINDOW) -> float:
 
 
 def edge_warning(share: float, threshold: float | None = None, *,
-                 window: float = DEFAULT_WINDOW) -> str | None:
+                 window: float = DEFAULT_WINDOW, least: float | None = None) -> str | None:
     """A one-line warning when ``share`` exceeds ``threshold``, else None.
+
+    With ``least`` (the smallest flagged share of several sections, ``share`` the largest),
+    the warning quotes the range, e.g. "38-41% of the force", so that one line about
+    many sections does not quote one of them for all.
 
     Parameters
     ----------
@@ -167,7 +171,10 @@ def edge_warning(share: float, threshold: float | None = None, *,
     if not math.isfinite(share) or share <= threshold:
         return None
     uniform, punch = expected_shares(window)
-    return (f"edge loading: {share:.0%} of the force is on the outer {window:.0%} of the "
+    low = f"{least:.0%}".rstrip("%") if least is not None and math.isfinite(least) else None
+    amount = f"{low}-{share:.0%}" if low is not None and f"{low}%" != f"{share:.0%}" \
+        else f"{share:.0%}"
+    return (f"edge loading: {amount} of the force is on the outer {window:.0%} of the "
             f"section at each end (uniform {uniform:.0%}, flat punch {punch:.0%}), so the "
             f"result depends on where the profile was cut; add a curvature "
             f"(--radius1/--radius2), use --boundary periodic for a map that tiles, or solve "

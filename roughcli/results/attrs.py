@@ -259,11 +259,14 @@ def edge_attrs(sections) -> dict:
     shares = [(s.y, s.edge_load_share) for s in sections if math.isfinite(s.edge_load_share)]
     flagged = [y for y, share in shares if edge_warning(share) is not None]
     worst = max((share for _, share in shares), default=math.nan)
+    least = min((share for _, share in shares if edge_warning(share) is not None),
+                default=None)
     return {
         "edge_load_window": DEFAULT_WINDOW,
         "edge_load_threshold": default_threshold(),
         "edge_load_sections": ", ".join(f"{y:.6g}" for y in flagged) or "none",
-        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
+        "edge_load_warning": (edge_warning(worst, least=least) or "none") if flagged
+        else "none",
     }
 
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-__all__ = ["length_unit", "format_length", "plain_value", "SUMMARY_COLUMNS", "summary_rows", "rows_to_csv", "rows_to_json", "run_parameters"]
+__all__ = ["length_unit", "format_length", "format_lengths", "plain_value", "SUMMARY_COLUMNS", "summary_rows", "rows_to_csv", "rows_to_json", "run_parameters"]
 
 # column -> (dataset variable, unit)
 SUMMARY_COLUMNS = {
@@ -73,6 +73,18 @@ def format_length(value_mm, digits: int = 4) -> str:
         return "nan"
     name, size = length_unit([value_mm])
     return f"{float(value_mm) / size:.{digits}g} {name}"
+
+
+def format_lengths(values_mm, digits: int = 4, shown: int = 5) -> str:
+    """Lengths in mm as one list for people, in one display unit (:func:`length_unit` of
+    them all): ``[0.375464, 0.392582]`` -> ``"375.5, 392.6 um"``; beyond ``shown``
+    values, ``"... and N more"``."""
+    values = [float(v) for v in values_mm]
+    if not values:
+        return "none"
+    name, size = length_unit(values)
+    text = ", ".join(f"{v / size:.{digits}g}" for v in values[:shown]) + f" {name}"
+    return text + (f" and {len(values) - shown} more" if len(values) > shown else "")
 
 
 def plain_value(value):

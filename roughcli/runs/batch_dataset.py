@@ -236,11 +236,14 @@ def _edge_summary(share) -> dict:
     finite = values[np.isfinite(values)]
     flagged = int(np.sum(finite > default_threshold()))
     worst = float(finite.max()) if finite.size else math.nan
+    over = finite[finite > default_threshold()]
+    least = float(over.min()) if over.size else None
     return {
         "edge_load_window": DEFAULT_WINDOW,
         "edge_load_threshold": default_threshold(),
         "edge_load_flagged_sections": flagged,
-        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
+        "edge_load_warning": (edge_warning(worst, least=least) or "none") if flagged
+        else "none",
     }
 
 
