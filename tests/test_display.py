@@ -439,3 +439,26 @@ def test_edge_warning_quotes_the_range_of_shares_and_rounds_y(cli):
             f"loading: {low}-{high}% of the force is on the outer 10% of the section") \
         in unwrap(stderr_of(res))
     assert (low, high) == (36, 41)  # the liner's flagged sections (paper-liner.toml)
+
+
+def test_contact_law_table_flags_a_power_fit_with_omega_at_bound(cli, small_map_csv):
+    """A degenerate power fit (power_omega_at_bound = 1) is flagged in the fits table."""
+    import xarray as xr
+
+    cli.ok("sweep", small_map_csv, "--sections", "0,0.04", "--loads", "1,2,5,10,20", "-o",
+           "s.nc", "-q")
+    with xr.open_dataset(cli.folder / "s.nc") as ds:
+        ds = ds.load()
+    assert ds["power_omega_at_bound"].values.tolist() == [0, 0]
+    res = cli.ok("summary", "s.nc", "--contact-law", env={"COLUMNS": "250"})
+    assert "Omega at bound" not in stderr_of(res) and "power fit" not in stderr_of(res)
+    ds["power_omega_at_bound"].values[1] = 1  # as fit_power_law reports a degenerate fit
+    ds.to_netcdf(cli.folder / "bound.nc", engine="h5netcdf")
+    res = cli.ok("summary", "bound.nc", "--contact-law", env={"COLUMNS": "250"})
+    err = stderr_of(res)
+    fits = err.split("asperity contact laws")[1]
+    rows = [ln for ln in fits.splitlines() if ln.startswith("│")]
+    cells = [[c.strip() for c in row.split("│")] for row in rows]
+    assert "ok" in cells[0] and "Omega at bound" in cells[1] and "Omega at bound" not in cells[0]
+    assert ("power fit of 1 of 2 sections: Omega at the end of the searched interval, so the "
+            "steps do not determine it") in " ".join(fits.split())

@@ -127,11 +127,13 @@ def _fit(cols, heads, cells, width):
 
 
 def build_tables(title: str, cols: list[Col], rows: list[dict], *, all_rows: bool = False,
-                 width: int | None = None, what: str = "rows", blank: dict | None = None):
+                 width: int | None = None, what: str = "rows", blank: dict | None = None,
+                 notes: list[str] | None = None):
     """The rich tables of ``rows``: the main table and, when condensed, the distribution.
 
     ``blank``: ``{key: predicate(row)}`` for cells shown empty (e.g. kappa after a
     section's first step). ``width``: the console's width (None: no column left out).
+    ``notes``: lines for the caption (after the condensing and width notes).
     """
     from rich.table import Table
     from rich.text import Text
@@ -142,6 +144,7 @@ def build_tables(title: str, cols: list[Col], rows: list[dict], *, all_rows: boo
     units = {c.key: (length_unit(_numbers(rows, c.key)) if c.unit == "length" else ("", 1.0))
              for c in cols}
     heads = [_header(c, units[c.key][0]) for c in cols]
+    extra, notes = notes, None
     n = len(rows)
     condensed = n > CONDENSE_ABOVE and not all_rows
     shown = rows[:HEAD_ROWS] + rows[n - TAIL_ROWS:] if condensed else rows
@@ -170,6 +173,7 @@ def build_tables(title: str, cols: list[Col], rows: list[dict], *, all_rows: boo
         names = ", ".join(cols[i].head for i in sorted(dropped))
         notes.append(f"columns not shown at this width: {names} (widen the terminal, or "
                      f"-f csv for every column)")
+    notes = [*notes, *(extra or [])]
     if notes:
         table.caption = Text("\n".join(notes))
         table.caption_justify = "left"

@@ -39,9 +39,21 @@ def fits_table(ds, *, all_rows: bool = False, width: int | None = None):
             Col("to", "law_h_over_sigma_max", "{:.4g}", "1", 3)]
     fits = law_fits(ds)
     cols = [c for c in cols if c.key in fits[0]]
+    notes = None
+    at_bound = [f for f in fits if f.get("power_omega_at_bound") == 1]
+    if at_bound:  # a degenerate power fit: Omega is not determined by the steps
+        for f in fits:
+            f["power_fit"] = "Omega at bound" if f.get("power_omega_at_bound") == 1 else "ok"
+        cols.insert([c.key for c in cols].index("power_residual") + 1,
+                    Col("power fit", "power_fit", "{}", "", 0, text=True))
+        where = ("the map" if "y" not in fits[0] else
+                 f"{len(at_bound)} of {len(fits)} sections")
+        notes = [f"power fit of {where}: Omega at the end of the searched interval, so the "
+                 f"steps do not determine it (A, Omega, z describe the fitted h/sigma range "
+                 f"only; the Greenwood-Tripp fit, or a sweep to higher loads, is the one to use)"]
     return build_tables("asperity contact laws: p_c = K E* F_5/2(h/sigma) and "
                         "p_c = A (Omega - h/sigma)^z (log least squares)", cols, fits,
-                        all_rows=all_rows, width=width, what="sections")
+                        all_rows=all_rows, width=width, what="sections", notes=notes)
 
 
 def print_contact_law(ds, fmt: str, console, name: str) -> None:
