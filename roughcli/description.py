@@ -131,7 +131,7 @@ class Body:
     radius: float = param(math.inf, "mm", "Radius of the {body} in mm (default: inf, flat).",
                           flag="--radius{n}", attr="radius{n}_mm")
     radius_y: float = param(math.inf, "mm", "Radius of the {body} in the y-z plane in mm, "
-                            "--areal only (default inf{flat_y}).", flag="--radius-y{n}",
+                            "--areal only (default: inf{flat_y}).", flag="--radius-y{n}",
                             attr="radius_y{n}_mm")
     # thermal conductivity for the contact conductance (SPEC Sec. 13); None: none
     conductivity: float | None = param(
@@ -190,7 +190,7 @@ class CounterBody(Body):
         "smooth counter-body).", flag="--counter", commands=SOLVE_SWEEP)
     shift: tuple | None = param(
         None, "mm", "X,Y in mm: where the counter's first pixel sits in the input's frame "
-        "(default 0,0).", flag="--counter-shift", commands=SOLVE_SWEEP, cli_type=str)
+        "(default: 0,0).", flag="--counter-shift", commands=SOLVE_SWEEP, cli_type=str)
     _table = "body2"
 
     def __post_init__(self):
@@ -286,10 +286,10 @@ class Solver:
     tol: float = param(1e-9, "1", "Gap and penetration tolerance (dimensionless), relative to the "
                        "largest initial interference (default: 1e-9).", attr="solver_tol")
     max_iter: int | None = param(None, "", "Iteration limit per section: fast counts contact-set "
-                                 "updates (default 100), clarabel interior-point iterations "
-                                 "(default 200); with --areal, of the whole map solve: "
+                                 "updates (default: 100), clarabel interior-point iterations "
+                                 "(default: 200); with --areal, of the whole map solve: "
                                  "Polonsky-Keer steps plus the polish's set updates and CG "
-                                 "steps, each about one FFT product (default 2000).")
+                                 "steps, each about one FFT product (default: 2000).")
     workers: int | None = param(
         None, "", "Processes for sections (default: 1 for small fast-solver jobs, else the "
         "machine's cores).",
@@ -297,7 +297,7 @@ class Solver:
                            "the machine's cores)."})
     memory_budget: float = param(
         2048.0, "MiB", "Refuse a request whose solve would need more than this many MiB (the "
-        "chosen sections held together, or the whole map with --areal; default 2048).",
+        "chosen sections held together, or the whole map with --areal; default: 2048).",
         attr="memory_budget_MiB")
 
     def __post_init__(self):
@@ -413,10 +413,10 @@ class Stress:
     depth: float | None = param(None, "mm", "Depth of a uniform stress grid in mm (default: a "
                                 "graded grid, 1/20 of the narrowest to 3 x the widest contact "
                                 "half-width).", flag="--stress-depth", commands=("solve",))
-    points: int = param(100, "", "Depth points of the stress grid (default 100).",
+    points: int = param(100, "", "Depth points of the stress grid (default: 100).",
                         flag="--stress-points", commands=("solve",), attr="stress_points")
     friction: float = param(0.0, "1", "Coulomb friction coefficient of full sliding for the stress "
-                            "(default 0).", flag="--friction", commands=("solve",),
+                            "(default: 0).", flag="--friction", commands=("solve",),
                             attr="friction")
 
     def __post_init__(self):

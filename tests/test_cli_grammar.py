@@ -55,8 +55,8 @@ def test_physical_options_name_their_unit(option, unit):
 
 def test_max_iter_says_what_it_counts_for_each_backend():
     p = next(q for q in _commands()["solve"].params if "--max-iter" in q.opts)
-    assert "fast counts contact-set updates (default 100)" in p.help
-    assert "clarabel interior-point iterations (default 200)" in p.help
+    assert "fast counts contact-set updates (default: 100)" in p.help
+    assert "clarabel interior-point iterations (default: 200)" in p.help
 
 
 def test_library_default_solver_is_the_clis():

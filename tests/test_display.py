@@ -462,3 +462,52 @@ def test_contact_law_table_flags_a_power_fit_with_omega_at_bound(cli, small_map_
     assert "ok" in cells[0] and "Omega at bound" in cells[1] and "Omega at bound" not in cells[0]
     assert ("power fit of 1 of 2 sections: Omega at the end of the searched interval, so the "
             "steps do not determine it") in " ".join(fits.split())
+
+
+# --- help cosmetics ------------------------------------------------------------------------
+
+COMMANDS = ("solve", "sweep", "batch", "info", "summary", "plot", "verify")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_is_plain_text_with_one_default_style(command):
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    text = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).output
+    assert runner.invoke(app, [command, "-h"], env={"COLUMNS": "200"}).output == text
+    usage = text.splitlines()[0]
+    assert "{" not in usage and "}" not in usage, usage
+    assert "``" not in text  # RST markup of docstrings
+    assert not re.search(r"\(default [^:]", unwrap(text)), re.findall(r"\(default [^:].{20}",
+                                                                     unwrap(text))
+
+
+def test_help_usage_names_arguments_in_capitals():
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    assert runner.invoke(app, ["solve", "-h"]).output.splitlines()[0].endswith(
+        "solve [OPTIONS] INPUT")
+    assert runner.invoke(app, ["batch", "-h"]).output.splitlines()[0].endswith(
+        "batch [OPTIONS] INPUTS...")
+    assert runner.invoke(app, ["-h"]).exit_code == 0
+
+
+def test_help_counter_is_a_file_and_verify_names_its_groups():
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    solve_help = runner.invoke(app, ["solve", "--help"], env={"COLUMNS": "200"}).output
+    assert re.search(r"--counter <file>\s", solve_help)
+    verify_help = " ".join(runner.invoke(app, ["verify", "--help"], env={"COLUMNS": "200"}).output.split())
+    for group in ("sections (Hertz, Westergaard", "hardness", "sweeps", "areal operator",
+                  "areal solver", "stress"):
+        assert group in verify_help, group
+    assert "(default: fast, the one solve uses)" in verify_help

@@ -38,6 +38,19 @@ class _OneDefaultStyle(typer.core.TyperGroup):
         for command in self.commands.values():
             for param in command.params:
                 _one_default_style(param)
+                _plain_usage(param)
+
+
+def _plain_usage(param) -> None:
+    """An argument in the usage line as ``INPUT`` (``[INPUT]`` when optional, ``...`` when
+    repeated), the convention of click and of most tools, not typer's ``{input}``."""
+    if getattr(param, "param_type_name", "") != "argument":
+        return
+    name = (param.metavar or param.name or "").upper()
+    piece = name if param.required else f"[{name}]"
+    if param.nargs != 1:
+        piece += "..."
+    param.get_usage_pieces = lambda ctx, piece=piece: [piece]
 
 
 def _one_default_style(param) -> None:
@@ -60,6 +73,7 @@ app = typer.Typer(
     help="Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify).",
     no_args_is_help=True,
     add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},  # -h as well, as most tools
     pretty_exceptions_enable=False,
     # Plain (click) help and usage errors: rich's help renderer imports rich.markdown and
     # markdown_it (~0.3 s), which made `roughcontact --help` take 0.8 s. Usage errors are

@@ -92,7 +92,7 @@ ArealBatchOpt = Annotated[bool, typer.Option("--areal", help="Solve (or with --m
 _BY_NAME = {p.name: p for p in PARAMS}
 
 CounterOpt = Annotated[Path | None, typer.Option("--counter", help="The counter-face's measured map (ring against liner): solved as the composite z = z1 + z2 against a flat, read and form-removed like the input (default: none, a smooth counter-body).", show_default=False)]
-CounterShiftOpt = Annotated[str | None, typer.Option("--counter-shift", help="X,Y in mm: where the counter's first pixel sits in the input's frame (default 0,0).", show_default=False)]
+CounterShiftOpt = Annotated[str | None, typer.Option("--counter-shift", help="X,Y in mm: where the counter's first pixel sits in the input's frame (default: 0,0).", show_default=False)]
 Conductivity1Opt = Annotated[float | None, typer.Option("--conductivity1", help="Thermal conductivity of the rough body in W/(m K): with --conductivity2, the contact conductance per step (default: none).", show_default=False)]
 Conductivity2Opt = Annotated[float | None, typer.Option("--conductivity2", help="Thermal conductivity of the counter-body in W/(m K) (default: none).", show_default=False)]
 
@@ -117,7 +117,13 @@ def option_annotation(name: str, command: str = "solve"):
     else:
         typ = bool  # a plain on switch such as --all-sections: off unless given
     names = (p.switch,) if p.switch else (p.flag,)
-    return Annotated[typ, typer.Option(*names, help=p.help_for(command), show_default=False)]
+    extra = {"metavar": _METAVARS[name]} if name in _METAVARS else {}
+    return Annotated[typ, typer.Option(*names, help=p.help_for(command), show_default=False,
+                                       **extra)]
+
+
+#: What the help shows for options whose value is not a plain string or number.
+_METAVARS = {"counter": "<file>"}
 
 
 # The description's options that `info` also takes (its reading options).

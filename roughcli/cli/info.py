@@ -128,7 +128,7 @@ def info(
     """Shape, size, spacing, units, invalid points and height parameters of a height map.
 
     --format table prints a table on stderr; json (the full description) or csv (one
-    ``quantity,value`` row per scalar) go to stdout.
+    'quantity,value' row per scalar) go to stdout.
     """
     fmt = resolve_format(fmt, json_out)
     import warnings

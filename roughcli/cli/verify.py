@@ -94,12 +94,18 @@ def checks_csv(checks) -> str:
 
 @app.command()
 def verify(
-    solver: Annotated[SolverChoice, typer.Option(help="Backend to verify; the default is the one `solve` uses by default. Exactly this backend runs: no fallback.")] = SolverChoice.fast,
+    solver: Annotated[SolverChoice, typer.Option(help="Backend of the section, hardness and sweep checks (default: fast, the one solve uses). Exactly this backend runs: no fallback. The areal and stress checks have one implementation each and run whatever the backend.")] = SolverChoice.fast,
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,
     debug: DebugOpt = False,
 ):
-    """Run the analytic and paper checks (Hertz, Westergaard, Table 2, load control).
+    """Run every built-in check against closed forms and the paper.
+
+    The groups, all run every time: sections (Hertz, Westergaard, the paper's Table 2,
+    load-control invariance), hardness (a capped cylinder section and a capped rough map
+    against a box QP), sweeps (the recorded stiffness against a central difference),
+    areal operator (Love's kernel against a dense sum), areal solver (Hertz sphere, a
+    rough map against a box QP) and stress (McEwen's subsurface closed forms). The first three use --solver; the others do not depend on it.
 
     --format table prints the table and the pass count on stderr; csv or json print the
     checks on stdout. Exit code 0 when every check passes, 1 when any fails.
