@@ -109,6 +109,9 @@ def load_config_file(path) -> dict:
     except OSError as exc:  # a name over the system's limit, a loop of links
         raise ConfigError(f"config file {str(path)[:80]!r}: {exc.strerror or exc}") from None
     if not is_file:
+        if path.is_dir():
+            raise ConfigError(f"--config {str(path)!r} is a folder: give a TOML file "
+                              f"(e.g. configs/default.toml)")
         raise ConfigError(f"config file {str(path)!r} does not exist")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))

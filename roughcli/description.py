@@ -308,7 +308,9 @@ class Solver:
         if not (0 < self.tol < 1):
             raise ParameterError(f"--tol = {self.tol!r} must lie in (0, 1)")
         if self.max_iter is not None and self.max_iter < 1:
-            raise ParameterError("`max_iter` must be None or positive integer.")
+            raise ParameterError(f"--max-iter (solver.max_iter) = {self.max_iter!r} must be a "
+                                 f"positive number of iterations; leave it out for each "
+                                 f"backend's default")
         if self.workers is not None and self.workers < 1:
             raise ParameterError(f"--workers = {self.workers} must be at least 1")
 

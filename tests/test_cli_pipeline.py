@@ -118,7 +118,8 @@ def test_strict_exits_0_when_every_section_converges(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["solve", "missing.h5"], "input file 'missing.h5' does not exist"),
     (["solve", *WAVY, "--g0", "0.1", "--load", "10"], "give only one of --g0 (mm) and --load"),
-    (["solve", *WAVY, "--format", "xml"], "Invalid value for '--format'"),
+    (["solve", *WAVY, "--format", "xml"],
+     "roughcontact: error: --format 'xml' is not one of table, csv, json: give one of them\n"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message):
     proc = run(*args, cwd=tmp_path)

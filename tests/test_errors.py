@@ -295,9 +295,11 @@ CASES = {
     "folder": (b_folder, r"input " + NAME.format("adir") + r" is a folder: give a height-map file"),
     "empty file": (b_empty, r"input file " + NAME.format(r"empty\.csv") + r" is empty.*"),
     "binary garbage as csv": (b_binary_csv, r"'garbage\.csv' is binary, not a text (file|matrix) "
-                              r"of heights: check the file or its extension"),
-    "not utf-8 csv": (b_latin1_csv, r"'latin\.csv' is not a text file( of heights)? "
-                      r"\(not UTF-8\): check the file or its extension"),
+                              r"of heights: check the file or its extension; roughcontact "
+                              r"reads text tables of numbers .*"),
+    "not utf-8 csv": (b_latin1_csv, r"'latin\.csv' is not a text file of heights \(not "
+                      r"UTF-8\): save a height table as UTF-8, or check the file; roughcontact "
+                      r"reads .*"),
     "h5 extension, not hdf5": (b_hdf5_ext_not_hdf5,
                                r"'fake\.h5' has an HDF5 extension but is not an HDF5 file.*"),
     "unknown extension": (b_unknown_ext, r"unknown file type '\.abc' for 'map\.abc': supported "
@@ -329,19 +331,19 @@ CASES = {
     "negative pixel size": (b_pixel_negative, r"--pixel-size = -0\.01 mm must be a positive "
                             r"length.*"),
     "zero dx in file": (b_file_dx_zero, r"pixel size dx = 0\.0 mm in 'map\.h5' is not positive.*"),
-    "E1 = 0": (b_modulus1_zero, r"body1\.modulus = 0\.0 Pa is not a positive Young's modulus "
+    "E1 = 0": (b_modulus1_zero, r"--modulus1 = 0\.0 Pa is not a positive Young's modulus "
                r"\(give it in Pa, e\.g\. 210e9 for steel\)"),
-    "E2 < 0": (b_modulus2_negative, r"body2\.modulus = -210000000000\.0 Pa is not a positive "
+    "E2 < 0": (b_modulus2_negative, r"--modulus2 = -210000000000\.0 Pa is not a positive "
                r"Young's modulus \(give it in Pa, e\.g\. 210e9 for steel\)"),
-    "nu = 0.5": (b_poisson_half, r"body1\.poisson = 0\.5 is outside \(-1, 0\.5\): give Poisson.s ratio, e\.g\. 0\.3 for steel"),
-    "nu = -1": (b_poisson_minus_one, r"body2\.poisson = -1\.0 is outside \(-1, 0\.5\).*"),
-    "nu = 0.7": (b_poisson_big, r"body1\.poisson = 0\.7 is outside \(-1, 0\.5\).*"),
-    "R = 0": (b_radius_zero, r"body1\.radius = 0\.0 mm must be positive \(inf for a flat body\)"),
-    "R < 0": (b_radius_negative, r"body2\.radius = -20\.0 mm must be positive \(inf for a flat "
+    "nu = 0.5": (b_poisson_half, r"--poisson1 = 0\.5 is outside \(-1, 0\.5\): give Poisson.s ratio, e\.g\. 0\.3 for steel"),
+    "nu = -1": (b_poisson_minus_one, r"--poisson2 = -1\.0 is outside \(-1, 0\.5\).*"),
+    "nu = 0.7": (b_poisson_big, r"--poisson1 = 0\.7 is outside \(-1, 0\.5\).*"),
+    "R = 0": (b_radius_zero, r"--radius1 = 0\.0 mm must be positive \(inf for a flat body\)"),
+    "R < 0": (b_radius_negative, r"--radius2 = -20\.0 mm must be positive \(inf for a flat "
               r"body\)"),
-    "section outside the map": (b_section_outside, r"section y = 0\.5 mm is outside the map: "
+    "section outside the map": (b_section_outside, r"--sections: section y = 0\.5 mm is outside the map: "
                                 r"valid positions are 0 to 0\.07 mm"),
-    "negative section": (b_section_negative, r"section y = -0\.02 mm is outside the map: valid "
+    "negative section": (b_section_negative, r"--sections: section y = -0\.02 mm is outside the map: valid "
                          r"positions are 0 to 0\.07 mm"),
     "section not a number": (b_section_not_number, r"--sections '0,abc': 'abc' is not a number; "
                              r"give positions in mm, e\.g\. 0,0\.2,0\.4"),
@@ -686,7 +688,8 @@ def test_hdf5_coordinate_errors(tmp_path):
         (dict(loading__boundary="closed"), ParameterError, r"'closed': use free or periodic"),
         (dict(solver__name="cg"), ParameterError, r"'cg': use fast or clarabel"),
         (dict(solver__tol=0.0), ParameterError, r"--tol = 0\.0 must lie in \(0, 1\)"),
-        (dict(solver__max_iter=0), ParameterError, r"`max_iter` must be None or positive"),
+        (dict(solver__max_iter=0), ParameterError,
+         r"--max-iter \(solver\.max_iter\) = 0 must be a positive number of iterations"),
         (dict(solver__workers=0), ParameterError, r"--workers = 0 must be at least 1"),
         (dict(input__level="cubic"), ParameterError, r"--level 'cubic': use plane, mean, none or rows"),
         (dict(input__pixel_size=-1.0), ParameterError, r"--pixel-size = -1\.0 mm must be"),

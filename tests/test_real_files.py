@@ -136,7 +136,9 @@ def test_headerless_nonuniform_xz_is_refused(name):
 def test_nonsense_is_refused_in_one_line():
     with pytest.raises(InputFormatError) as e:
         read_heightmap(DATA / "nonsense_txt_file.txt")
-    assert "\n" not in str(e.value) and "not a number" in str(e.value)
+    assert "\n" not in str(e.value)
+    assert str(e.value).startswith("'nonsense_txt_file.txt' is not a height table: its one "
+                                   "data line is not a row of numbers; roughcontact reads")
 
 
 def test_second_reader_is_named(tmp_path):

@@ -35,10 +35,27 @@ class _OneDefaultStyle(typer.core.TyperGroup):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self._raw_args: list[str] = []
         for command in self.commands.values():
             for param in command.params:
                 _one_default_style(param)
                 _plain_usage(param)
+
+    def parse_args(self, ctx, args):
+        self._raw_args = list(args)  # for the value of a refused option (one-line message)
+        return super().parse_args(ctx, args)
+
+    def invoke(self, ctx):
+        """A bad command line is one ``roughcontact: error:`` line and exit 2, like every
+        other error (:func:`roughcli.cli._usage.usage_message`), not click's usage block."""
+        from roughcli.cli._usage import USAGE_ERROR, usage_message
+
+        try:
+            return super().invoke(ctx)
+        except USAGE_ERROR as exc:
+            raw = self._raw_args
+            command = raw[0] if raw and raw[0] in self.commands else None
+            fail(usage_message(exc, command, raw[1:]), EXIT_BAD_INPUT)
 
 
 def _plain_usage(param) -> None:
@@ -122,7 +139,9 @@ def guarded(debug: bool, fn, *args, **kwargs):
     except RoughContactError as exc:
         if debug:
             traceback.print_exc()
-        fail(str(exc), exc.exit_code)
+        from roughcli.cli._usage import cli_words
+
+        fail(cli_words(str(exc)), exc.exit_code)
     except MemoryError:
         if debug:
             traceback.print_exc()

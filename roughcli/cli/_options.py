@@ -73,9 +73,11 @@ def parse_g0(value: str | None):
     try:
         g0 = float(value)
     except ValueError:
-        raise typer.BadParameter(f"{value!r} is not a length in mm (or 'auto')") from None
+        raise typer.BadParameter(f"--g0 {value!r} is not a length: give --g0 a number in mm "
+                                 f"(positive = apart) or 'auto'") from None
     if not math.isfinite(g0):
-        raise typer.BadParameter(f"{value!r} is not a finite length in mm")
+        raise typer.BadParameter(f"--g0 {value!r} is not a finite length: give --g0 a number "
+                                 f"in mm (positive = apart) or 'auto'")
     return g0
 
 

@@ -108,11 +108,11 @@ def batch(
     if workers is not None and workers < 1:
         fail(f"--workers = {workers} must be at least 1")
     parse_g0(g0)  # a bad --g0 is a usage error, before anything is read
-    from roughcli.config import build_from_options
+    from roughcli.cli._usage import build_run
     from roughcli.io.output import check_output_path, target_state, write_netcdf
     from roughcli.runs.batch import expand_inputs, require_dask, run_batch
 
-    cfg = guarded(debug, build_from_options, config, command="batch", areal=areal, **run)
+    cfg = guarded(debug, build_run, config, command="batch", areal=areal, run=run)
     paths = guarded(debug, expand_inputs, inputs)
     guarded(debug, check_output_path, output, overwrite or resume, inputs=paths)
     out_state = guarded(debug, target_state, output)  # never replace what another run wrote

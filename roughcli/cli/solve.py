@@ -80,9 +80,9 @@ def solve(
     else:
         summary = SummaryFormat(resolve_format(fmt, json_output).value)
     parse_g0(run.g0)  # a bad --g0 is a usage error, before anything is read
-    from roughcli.config import build_from_options
+    from roughcli.cli._usage import build_run
 
-    cfg = guarded(debug, build_from_options, config, command="solve", areal=areal, **run)
+    cfg = guarded(debug, build_run, config, command="solve", areal=areal, run=run)
     if not areal and cfg.body1.conductivity is not None:
         fail("the contact conductance needs the exact stiffness, which `sweep` (per section "
              "and step) and `solve --areal` compute: use one of them, or drop "

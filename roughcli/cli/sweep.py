@@ -103,9 +103,9 @@ def sweep(
         steps = parse_steps(given, option)
     except typer.BadParameter as exc:
         fail(str(exc))
-    from roughcli.config import build_from_options
+    from roughcli.cli._usage import build_run
 
-    cfg = guarded(debug, build_from_options, config, command="sweep", areal=areal, **run)
+    cfg = guarded(debug, build_run, config, command="sweep", areal=areal, run=run)
     _sweep(input, cfg, steps, loaded=(loads is not None or mean_pressures is not None),
            areal=areal, output=output, overwrite=overwrite, fmt=fmt, strict=strict,
            quiet=quiet, debug=debug, all_rows=all_rows)

@@ -65,7 +65,7 @@ from roughcli.io.metadata import (
     resolve_length_unit,
     resolve_spacing,
 )
-from roughcli.io.text import GzipTextPath, head_bytes, open_text
+from roughcli.io.text import READ_FORMATS, GzipTextPath, head_bytes, open_text
 from roughcli.surface.heightmap import HeightMap
 
 __all__ = [
@@ -171,7 +171,8 @@ def _text_kind(path: Path, gz: bool, default: str, options: ReadOptions | None) 
     head = head_bytes(path, gz)
     if b"\x00" in head:
         raise InputFormatError(
-            f"{path.name!r} is binary, not a text file of heights: check the file or its extension"
+            f"{path.name!r} is binary, not a text file of heights: check the file or its extension; "
+            f"{READ_FORMATS}"
         )
     lines = head.decode("utf-8-sig", errors="replace").splitlines()  # a BOM hid "# columns"
     for line in lines:
@@ -284,7 +285,8 @@ def reader_for(path: Path, options: ReadOptions | None = None) -> Reader:
             if ext in binary_extensions():
                 return _ST
             raise InputFormatError(
-                f"{path.name!r} is binary, not a text file of heights: check the file or its extension"
+                f"{path.name!r} is binary, not a text file of heights: check the file or its extension; "
+            f"{READ_FORMATS}"
             )
         return READERS_BY_NAME[_text_kind(path, False, name, options)]
     if not reader.can_read(magic):

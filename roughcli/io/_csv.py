@@ -26,7 +26,7 @@ import numpy as np
 from roughcli.errors import InputFormatError, MetadataError
 from roughcli.io.base import Reader
 from roughcli.io.metadata import resolve_height_unit, resolve_spacing, resolve_together
-from roughcli.io.text import text_lines
+from roughcli.io.text import READ_FORMATS, text_lines
 from roughcli.surface.heightmap import HeightMap, unit_to_mm
 
 __all__ = ["read", "parse_header", "header_length", "split_text", "decimal_mark",
@@ -198,6 +198,12 @@ def read(path, options, rows=None) -> HeightMap:
     """The matrix, streamed twice (count, then parse in blocks of ``BLOCK_CELLS``)."""
     name = path.name
     header, sample, count = _scan(path, name)
+    if not any(_numeric_line(ln) for _, ln in sample):
+        which = ("its one data line is not" if count == 1 else
+                 f"none of its {count} data lines is" if count == len(sample) else
+                 f"none of its first {len(sample)} data lines is")
+        raise NotNumericError(f"{name!r} is not a height table: {which} a row of numbers; "
+                              f"{READ_FORMATS}")
     first = sample[0][1]
     delimiter = next((d for d in (",", ";", "\t") if d in first), None)
     delimiter, comma = decimal_mark(sample, delimiter, getattr(options, "decimal", None),
@@ -245,6 +251,13 @@ def _line_of_row(path, row):
             if seen == row:
                 return i + 1
     return -1
+
+
+def _numeric_line(line: str) -> bool:
+    """Every cell of ``line`` (split at , ; tab or spaces) is a number (or nan, or empty):
+    a row of a table, whatever its delimiter and decimal mark."""
+    cells = [c for c in re.split(r"[,;\t ]+", line.strip()) if c]
+    return bool(cells) and all(_is_number(c) for c in cells)
 
 
 def _is_number(cell):

@@ -20,7 +20,7 @@ from roughcli.errors import InputFormatError
 from roughcli.io.magic import GZIP_MAGIC, read_magic
 
 __all__ = ["GzipTextPath", "open_text", "head_bytes", "MAX_GZIP_TEXT_BYTES", "read_gzip_bounded",
-           "text_lines", "check_gzip_size"]
+           "text_lines", "check_gzip_size", "READ_FORMATS"]
 
 #: Most text a .gz height file may inflate to [bytes] (256 MiB: about 30 million heights).
 MAX_GZIP_TEXT_BYTES = 256 * 2**20
@@ -57,6 +57,12 @@ def read_gzip_bounded(path, limit: int = MAX_GZIP_TEXT_BYTES) -> bytes:
         raise InputFormatError(f"{path.name!r} is not a valid gzip file: {exc}") from None
 
 
+#: What roughcontact reads, for a file that is none of it (prose, random bytes, ...).
+READ_FORMATS = ("roughcontact reads text tables of numbers (a height matrix with '# dx = ...' "
+                "header lines, x z line scans, x y z point lists) and the formats of "
+                "docs/formats.md (.h5, .nc, .x3p, .gwy, .sur, .plu, ...)")
+
+
 def text_lines(path: Path, encoding: str = "utf-8-sig"):
     """Yield the lines of text file ``path`` (newline stripped), streamed; gunzipped (at
     most :data:`MAX_GZIP_TEXT_BYTES`, checked before the first line) if it is gzip.
@@ -74,8 +80,8 @@ def text_lines(path: Path, encoding: str = "utf-8-sig"):
                 yield line.rstrip("\n")
     except UnicodeDecodeError:
         raise InputFormatError(
-            f"{path.name!r} is not a text file of heights (not UTF-8): check the file or its "
-            f"extension") from None
+            f"{path.name!r} is not a text file of heights (not UTF-8): save a height table "
+            f"as UTF-8, or check the file; {READ_FORMATS}") from None
     except (EOFError, zlib.error, gzip.BadGzipFile) as exc:
         raise InputFormatError(f"{path.name!r} is not a valid gzip file: {exc}") from None
 

@@ -131,7 +131,7 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
     check_pass(path.name, (ny, nx))
     single = ny == 1
     dyv = 0.0 if single else dy
-    ref = fit_map_form(blocks(), (ny, nx), dx, dy, level, form)
+    ref = fit_map_form(blocks(), (ny, nx), dx, dy, level, form, name=Path(path).name)
     mean = fit_form_blocks(blocks(), (ny, nx), dx, dy, "mean")
     raw, removed = _Moments(), _Moments()
     filtered = _Moments() if (lambda_c is not None or lambda_s is not None) else None

@@ -206,7 +206,8 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
         blocks = iter_row_blocks(path, options)
     else:
         blocks = iter_blocks(path, options)
-    form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg.input.form)
+    form = fit_map_form(blocks, hm.full_shape, hm.dx, hm.dy, level, cfg.input.form,
+                        name=path.name)
     if sample is not None:
         ny, nx = hm.full_shape
         note = (f"{sample.size} of {ny} rows (evenly spaced, with the sections): the map's "

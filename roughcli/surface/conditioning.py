@@ -36,7 +36,7 @@ import numpy as np
 
 from roughcli.errors import ParameterError
 from roughcli.surface.filters import despike, gaussian_weights, separate_areal, separate_profile
-from roughcli.surface.form import Form, fit_form_blocks, level_rows
+from roughcli.surface.form import Form, NoValidPointsError, fit_form_blocks, level_rows
 from roughcli.surface.missing import fill_missing
 
 __all__ = ["Conditioned", "reference_kind", "fit_map_form", "remove_form",
@@ -60,7 +60,8 @@ def _rows_levelled(rows, z, valid, dx, level):
     return level_rows(z, valid, dx, "mean").heights
 
 
-def fit_map_form(blocks, shape, dx: float, dy: float, level: str, form: str) -> Form:
+def fit_map_form(blocks, shape, dx: float, dy: float, level: str, form: str, *,
+                 name: str | None = None) -> Form:
     """Fit the reference form to blocks of the map.
 
     ``blocks`` yields ``(rows, heights [mm], valid)`` of whole rows
@@ -79,7 +80,16 @@ def fit_map_form(blocks, shape, dx: float, dy: float, level: str, form: str) -> 
                                      "(roughcli.io.iter_row_blocks), not tiles")
             yield rows, col0, _rows_levelled(rows, z, valid, dx, level), valid
 
-    return fit_form_blocks(levelled(), shape, dx, dy, kind)
+    try:
+        return fit_form_blocks(levelled(), shape, dx, dy, kind)
+    except NoValidPointsError:
+        if name is None:
+            raise
+        raise NoValidPointsError(
+            f"{name!r} has no valid height: every point is NaN or marked invalid; check that "
+            f"the right data was read (`roughcontact info` lists the file's datasets or "
+            f"channels: --dataset, --channel) and the instrument's export of invalid "
+            f"points") from None
 
 
 def remove_form(form: Form, rows, heights, valid, level: str) -> np.ndarray:

@@ -56,7 +56,13 @@ from ..errors import InputFormatError, ParameterError
 
 __all__ = ["FORM_KINDS", "MAX_POLY_DEGREE", "Form", "RowLevelling", "parse_form", "fit_form",
            "fit_form_blocks", "level_rows", "sample_rows", "FORM_FULL_POINTS",
-           "FORM_SAMPLE_POINTS", "MAX_EXTENT_MM", "FormSampleWarning", "stored_form"]
+           "FORM_SAMPLE_POINTS", "MAX_EXTENT_MM", "FormSampleWarning", "stored_form",
+           "NoValidPointsError"]
+
+
+class NoValidPointsError(InputFormatError):
+    """Every point of the map is invalid (NaN or masked): there is nothing to fit or solve."""
+
 
 FORM_KINDS = ("none", "mean", "plane", "poly:N", "cylinder-x", "cylinder-y", "sphere")
 MAX_POLY_DEGREE = 6
@@ -266,7 +272,7 @@ class _StreamingLstsq:
     def solve(self, what: str) -> tuple[np.ndarray, float]:
         p = self.p
         if self.count == 0:
-            raise InputFormatError("the map has no valid points to fit the form to")
+            raise NoValidPointsError("the map has no valid points to fit the form to")
         r = self.r
         if p:
             if r.shape[0] < p:

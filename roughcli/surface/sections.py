@@ -109,7 +109,8 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
     for y in choice.positions:
         if y < -dy / 2 or y > y_max + dy / 2:
             raise SectionError(
-                f"section y = {y:g} mm is outside the map: valid positions are 0 to {y_max:.6g} mm"
+                f"--sections: section y = {y:g} mm is outside the map: valid positions are "
+                f"0 to {y_max:.6g} mm"
             )
         k = min(max(int(math.floor(y / dy + 0.5)), 0), ny - 1)
         rows.append(k)
