@@ -340,8 +340,9 @@ def test_batch_progress_counts_sections_across_files(cli, tmp_path, monkeypatch)
     res = cli("batch", *paths, "--sections", "0,0.01", "--g0", "0", "-o", "b.nc", "-q",
               "--workers", "1")
     assert res.exit_code == 0, stderr_of(res)
-    assert details == [(1, 3, "2 sections solved"), (2, 3, "4 sections solved"),
-                       (3, 3, "6 sections solved")]
+    # sections across files: 2 per file; the total is estimated until the last is read
+    assert details == [(2, 6, "1 of 3 files read, total estimated"),
+                       (4, 6, "2 of 3 files read, total estimated"), (6, 6, "3 of 3 files read")]
 
 
 def test_progress_bar_shows_the_time_left_and_the_detail(monkeypatch):
@@ -511,3 +512,87 @@ def test_help_counter_is_a_file_and_verify_names_its_groups():
                   "areal solver", "stress"):
         assert group in verify_help, group
     assert "(default: fast, the one solve uses)" in verify_help
+
+
+# --- batch progress: sections across files, in a real terminal ---------------------------------
+
+
+def _run_in_terminal(args, cwd, columns=200):
+    """``python -m roughcli ARGS`` with stderr on a pseudo-terminal (the progress bar is
+    drawn only on a terminal); its stderr with the terminal codes removed, and the exit code."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    master, slave = pty.openpty()
+    env = dict(os.environ, PYTHONPATH=str(REPO), COLUMNS=str(columns), TERM="xterm")
+    proc = subprocess.Popen([sys.executable, "-m", "roughcli", *map(str, args)], cwd=cwd,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=slave,
+                            env=env)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    code = proc.wait(timeout=120)
+    text = b"".join(chunks).decode("utf-8", "replace")
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)  # colours
+    return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "\n", text).replace("\r", "\n"), code  # moves
+
+
+def test_batch_bar_counts_sections_across_files_and_says_the_total_grows(tmp_path):
+    """Three maps of 2, 4 and 6 rows, every row a section, one worker (files in order).
+
+    After the first file: 2 done of 2 + 2 x 2 = 6 estimated; after the second: 6 of
+    6 + 1 x 3 = 9; after the third: 12 of 12, exact.
+    """
+    paths = [write_csv(tmp_path / f"m{k}.csv", small_heights_um(k, 48)) for k in (2, 4, 6)]
+    text, code = _run_in_terminal(["batch", *paths, "--all-sections", "--g0", "0",
+                                   "--workers", "1", "-o", "b.nc"], tmp_path)
+    assert code == 0, text
+    frames = [" ".join(ln.split()) for ln in text.splitlines() if "sections (total" in ln]
+    assert frames, text
+    assert all(f.startswith("sections (total estimated until every file is read)")
+               for f in frames)
+    counts = [re.search(r"(\d+)/(\d+|\?)", f).groups() for f in frames]
+    assert ("2", "6") in counts and ("6", "9") in counts and counts[-1] == ("12", "12")
+    assert any("1 of 3 files read, total estimated" in f for f in frames)
+    assert "3 of 3 files read" in frames[-1] and "estimated" not in frames[-1].split("read")[-1]
+    known = [f for f, (_, total) in zip(frames, counts) if total != "?"]
+    assert known and all(re.search(r"eta (\d+:\d\d:\d\d|-:--:--)", f) for f in known)
+
+
+def test_batch_progress_reports_sections_to_the_library_callback(tmp_path):
+    """run_batch's on_progress: done and total in sections (the numbers above)."""
+    from roughcli.config import build_config
+    from roughcli.runs.batch import run_batch
+
+    paths = [write_csv(tmp_path / f"m{k}.csv", small_heights_um(k, 48)) for k in (2, 4, 6)]
+    seen = []
+    run_batch(paths, build_config(None).with_values(sections__all=True, loading__g0=0.0),
+              workers=1, on_progress=lambda p: seen.append((p.sections_done, p.sections_total,
+                                                            p.final)))
+    assert seen == [(2, 6, False), (6, 9, False), (12, 12, True)]
+
+
+def test_areal_sweep_batch_bar_counts_steps(tmp_path):
+    from conftest import write_h5
+
+    paths = [write_h5(tmp_path / f"a{k}.h5", {"heights": small_heights_um(16, 16, seed=k)})
+             for k in (1, 2)]
+    text, code = _run_in_terminal(["batch", *paths, "--areal", "--mean-pressures", "1,2,5",
+                                   "-o", "a.nc"], tmp_path)
+    assert code == 0, text
+    frames = [" ".join(ln.split()) for ln in text.splitlines() if ln.strip().startswith("sweep steps")]
+    counts = [re.search(r"(\d+)/(\d+)", f).groups() for f in frames]
+    assert ("3", "6") in counts and counts[-1] == ("6", "6"), frames
+    assert "2 of 2 maps" in frames[-1]

@@ -229,7 +229,11 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
         task = progress.add_task(description, total=total, detail="")
 
         def tick(i, n, item):
+            # n: the total, which may change (a batch learns each file's sections as it
+            # reads it); None keeps it unknown
             done[0] = i
-            progress.update(task, completed=i, detail=getattr(item, "progress_detail", ""))
+            progress.update(task, completed=i, total=n,
+                            detail=getattr(item, "progress_detail", ""))
+            progress.refresh()  # every step drawn (a pipe or a slow refresh shows each)
 
         yield tick

@@ -134,11 +134,18 @@ def batch(
         kwargs["workers"] = workers or 1  # a whole map per process: one unless asked
     else:
         run_batch_ = run_batch
+    steps = len(next(iter(sweep_steps.values()))) if sweep_steps else 0
+    what = ("sweep steps" if areal and steps else "maps" if areal
+            else "sections (total estimated until every file is read)")
     try:
-        with progress_callback(console, "files", total, quiet, done) as callback:
-            ds = guarded(debug, run_batch_, paths, cfg,
-                         on_file_done=callback if areal else _counting_sections(callback),
-                         **kwargs)
+        with progress_callback(console, what, None if not areal else total * max(steps, 1),
+                               quiet, [0]) as callback:
+            if areal:
+                callbacks = {"on_file_done": _counting_maps(callback, done, steps)}
+            else:
+                callbacks = {"on_file_done": _counting_files(done),
+                             "on_progress": _counting_sections(callback)}
+            ds = guarded(debug, run_batch_, paths, cfg, **callbacks, **kwargs)
         if not areal and not (ds["file_status"].values == "ok").any():
             # nothing was read: say why instead of writing a file of NaN (as batch --areal)
             errors = [str(e) for e in ds["file_error"].values]
@@ -294,15 +301,37 @@ def _failures(ds, names):
     return bad_files, bad_sections
 
 
+def _counting_files(done):
+    """``on_file_done`` that keeps the count of finished files in ``done[0]`` (for the
+    "interrupted after N of M files" line)."""
+    def on_file_done(i, n, record):
+        done[0] = i
+
+    return on_file_done
+
+
 def _counting_sections(callback):
-    """The progress callback of files, with the sections solved so far as its detail."""
+    """``on_progress`` of the section batch: the bar counts sections across files; its
+    total grows as files are read (an estimate until the last is read, and it says so)."""
     from roughcli.cli._options import ProgressDetail
 
-    solved = [0]
+    def on_progress(p):
+        note = (f"{p.files_read} of {p.files_total} files read" +
+                ("" if p.final else ", total estimated"))
+        callback(p.sections_done, p.sections_total, ProgressDetail(note))
+
+    return on_progress
+
+
+def _counting_maps(callback, done, steps: int):
+    """``on_file_done`` of the areal batch: the bar counts maps, or with a sweep the steps
+    (``steps`` per map; a skipped or unreadable map counts its steps too, as done)."""
+    from roughcli.cli._options import ProgressDetail
 
     def on_file_done(i, n, record):
-        solved[0] += len(getattr(record, "sections", None) or ())
-        callback(i, n, ProgressDetail(f"{solved[0]} sections solved"))
+        done[0] = i
+        callback(i * max(steps, 1), n * max(steps, 1),
+                 ProgressDetail(f"{i} of {n} maps" if steps else ""))
 
     return on_file_done
 

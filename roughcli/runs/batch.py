@@ -32,7 +32,7 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -52,10 +52,41 @@ from roughcli.runs.executors import executor_target, get_executor, require_dask
 from roughcli.runs.inputs import expand_inputs
 
 __all__ = ["DEFAULT_SECTION_CHUNK", "expand_inputs", "run_batch", "load_batch", "require_dask",
-           "combine_records", "FileRecord"]
+           "combine_records", "FileRecord", "BatchProgress"]
 
 # Sections per task: a file with more sections is split into chunks of this many.
 DEFAULT_SECTION_CHUNK = 32
+
+
+@dataclass(frozen=True)
+class BatchProgress:
+    """How far a batch is, in sections across files (for a progress bar with an ETA).
+
+    A file's sections are known once it is read, so until every file is read the total
+    is an estimate: the sections of the files read so far plus, for each file not yet
+    read, their mean (:attr:`sections_total`); :attr:`final` says when it is exact.
+    Files skipped by ``resume_from`` are not counted.
+    """
+
+    sections_done: int  # sections solved (or failed) so far
+    sections_known: int  # sections of the files read so far
+    files_read: int  # files read (an unreadable file counts, with no sections)
+    files_total: int  # files to read
+
+    @property
+    def final(self) -> bool:
+        return self.files_read >= self.files_total
+
+    @property
+    def sections_total(self) -> int | None:
+        """The sections of the whole batch: exact once every file is read, else the
+        estimate above; None before the first file is read."""
+        if self.files_read == 0:
+            return None
+        if self.final:
+            return self.sections_known
+        per_file = self.sections_known / self.files_read
+        return self.sections_known + round(per_file * (self.files_total - self.files_read))
 
 
 # --- worker side -------------------------------------------------------------------------
@@ -163,7 +194,8 @@ def _plan(paths, previous, sha_of):
 
 def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None = None,
               resume_from=None, on_file_done=None, command_line: str | None = None,
-              section_chunk: int = DEFAULT_SECTION_CHUNK, loads=None, approaches=None):
+              section_chunk: int = DEFAULT_SECTION_CHUNK, loads=None, approaches=None,
+              on_progress=None):
     """Solve the chosen sections of every input file; one dataset on (file, section).
 
     With ``loads`` [N/mm] or ``approaches`` [mm], every section of every file is swept
@@ -189,6 +221,9 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
         solved again, and the returned dataset is the union (previous files first).
     on_file_done : callable(done, total, FileRecord), optional
         Called as each file completes (also for skipped files), in completion order.
+    on_progress : callable(BatchProgress), optional
+        Called as each file is read and as each chunk of sections is solved: the sections
+        done and the (growing, then exact) total across files, for a bar with an ETA.
     command_line : str, optional
         Recorded in the ``history`` attribute.
     section_chunk : int
@@ -258,6 +293,16 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
         if skip:
             finish(i, FileRecord(name, "", "skipped"))
     todo = [i for i, (_, skip) in enumerate(plan) if not skip]
+    counts = {"done": 0, "known": 0, "read": 0}
+
+    def progress(read=0, known=0, done=0):
+        counts["read"] += read
+        counts["known"] += known
+        counts["done"] += done
+        if on_progress:
+            on_progress(BatchProgress(counts["done"], counts["known"], counts["read"],
+                                      len(todo)))
+
     if kind == "local":
         backend = get_executor("local", workers, tasks=len(todo)) if todo else None
     else:
@@ -279,24 +324,34 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
                     value = f.result()
                 except (RoughContactError, OSError) as exc:
                     _cancel_file(backend, pending, i)
+                    left = partial.get(i)
                     partial[i] = None
+                    if kind == "first":
+                        progress(read=1)
+                    elif left:  # its unsolved sections will not come: out of the total
+                        progress(known=-sum(len(r) for r in left["rows"].values()))
                     finish(i, FileRecord(name, sha_of(Path(name)), "error",
                                          _error_message(name, exc)))
                     continue
                 if kind == "first":
                     record, rest = value
+                    progress(read=1, known=len(record.sections) + len(rest),
+                             done=len(record.sections))
                     chunks = [rest[k:k + section_chunk] for k in range(0, len(rest), section_chunk)]
                     if not chunks:
                         finish(i, record)
                         continue
-                    partial[i] = {"record": record, "chunks": {}, "left": len(chunks)}
+                    partial[i] = {"record": record, "chunks": {}, "left": len(chunks),
+                                  "rows": dict(enumerate(chunks, 1))}
                     for c, rows in enumerate(chunks, 1):
                         g = backend.submit(_more_part, name, cfg, rows)
                         pending[g] = (i, "more", c)
                 else:
                     state = partial[i]
                     state["chunks"][n] = value
+                    state["rows"].pop(n, None)
                     state["left"] -= 1
+                    progress(done=len(value))
                     if state["left"] == 0:
                         rec = state["record"]
                         sections = list(rec.sections)
