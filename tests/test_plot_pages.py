@@ -187,6 +187,21 @@ def test_areal_ratio_label_and_ticks_away_from_the_colour_bar(files):
     assert cbar_label.x1 < ax_ratio.get_window_extent(renderer).x0
 
 
+def test_areal_colour_bar_label_sits_between_the_map_and_the_bar(files):
+    """The bar's label on its map side and its ticks on the far side: the label is not
+    read as the left label of the panels to the right (issue 20)."""
+    fig = areal_figure(_open(files["areal"]))
+    renderer = _drawn(fig)
+    ax_map, cbar, _, ax_ratio = _areal_axes(fig)
+    assert cbar.yaxis.get_label_position() == "left"
+    label = cbar.yaxis.label.get_window_extent(renderer)
+    bar = cbar.get_window_extent(renderer)
+    assert ax_map.get_window_extent(renderer).x1 < label.x0 and label.x1 <= bar.x0 + 1
+    ticks = [t.get_window_extent(renderer) for t in cbar.get_yticklabels() if t.get_text()]
+    assert ticks and all(t.x0 >= bar.x1 - 1 for t in ticks)
+    assert all(t.x1 < ax_ratio.get_window_extent(renderer).x0 for t in ticks)
+
+
 def test_areal_ratio_axis_has_readable_ticks(files):
     ds = _open(files["areal"])
     fig = areal_figure(ds)

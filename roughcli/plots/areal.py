@@ -115,7 +115,11 @@ def areal_figure(ds):
         image = ax_map.imshow(shown, origin="lower", extent=extent, cmap=cmap,
                               norm=LogNorm(vmin=lo, vmax=pmax), aspect="equal",
                               interpolation="nearest")
-        fig.colorbar(image, ax=ax_map, label=AREAL_LABELS["pressure"], shrink=0.85)
+        # the label on the bar's map side, the ticks on the other: the label belongs to
+        # the bar and is not read as the left label of the panels to its right
+        bar = fig.colorbar(image, ax=ax_map, shrink=0.85, pad=0.015)
+        bar.set_label(AREAL_LABELS["pressure"])
+        bar.ax.yaxis.set_label_position("left")
     else:
         ax_map.text(0.5, 0.5, "no contact" if finite.any() else "the solve failed",
                     transform=ax_map.transAxes, ha="center", va="center", color="0.3")
