@@ -195,3 +195,54 @@ def test_an_all_nan_map_names_the_file_and_the_fix(cli, tmp_path, kind):
             f"marked invalid; check that the right data was read (`roughcontact info` lists "
             f"the file's datasets or channels: --dataset, --channel) and the instrument's "
             f"export of invalid points\n")
+
+
+# --- a damaged instrument header (issue 20: GelSight .tmd, "[Errno 22] Invalid argument") -----
+
+
+def _tmd(path, nx, ny, data_points=None):
+    """A TrueMap/GelSight .tmd: the text header, nx, ny (uint32), lengths and offsets
+    (float32) and nx * ny float32 heights (``data_points`` of them if given)."""
+    import struct
+
+    import numpy as np
+
+    n = nx * ny if data_points is None else data_points
+    z = (np.sin(np.arange(n) / 7.0) * 0.01).astype("<f4")
+    path.write_bytes(b"Binary TrueMap Data File v2.0\r\n\x00Created by TrueMap v6\r\n\x00"
+                     + struct.pack("<II4f", nx, ny, 1.0, 1.0, 0.0, 0.0) + z.tobytes())
+    return path
+
+
+def test_tmd_with_an_impossible_grid_is_one_line_with_the_cause(cli, tmp_path):
+    """The message of the issue reproduced: a header declaring 4294967295 x 4294967295
+    points makes SurfaceTopography's reader seek to an impossible offset (EINVAL)."""
+    pytest.importorskip("SurfaceTopography")
+    good = _tmd(tmp_path / "good.tmd", 30, 20)
+    cli.ok("info", good)  # the same layout with a sound header reads
+    _tmd(tmp_path / "scan.tmd", 0xFFFFFFFF, 0xFFFFFFFF, data_points=600)
+    for command in (["info", "scan.tmd"], ["solve", "scan.tmd", "--load", "1", "-o", "o.nc"]):
+        res = cli(*command)
+        assert res.exit_code == 2
+        assert stderr_of(res) == (
+            "roughcontact: error: SurfaceTopography cannot read 'scan.tmd': its header declares "
+            "a data block at an impossible offset ([Errno 22] Invalid argument; the file has "
+            "2480 bytes): the header is damaged or the file is not a complete .tmd file; export "
+            "it again from the instrument's software\n")
+    assert not (tmp_path / "o.nc").exists()
+
+
+def test_tmd_read_through_a_symlink_a_space_and_read_only(cli, tmp_path):
+    """What else was tried for the issue's [Errno 22]: none of these fails."""
+    import os
+
+    pytest.importorskip("SurfaceTopography")
+    folder = tmp_path / "a folder"
+    folder.mkdir()
+    scan = _tmd(folder / "my scan.tmd", 30, 20)
+    os.chmod(scan, 0o444)
+    (tmp_path / "link.tmd").symlink_to(scan)
+    for path in (scan, tmp_path / "link.tmd"):
+        cli.ok("info", path)
+        cli.ok("solve", path, "--load", "1", "--sections", "0", "-o", tmp_path / "o.nc",
+               "--overwrite", "-q")

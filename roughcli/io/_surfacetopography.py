@@ -42,9 +42,11 @@ SurfaceTopography, https://github.com/ContactEngineering/SurfaceTopography
 from __future__ import annotations
 
 import datetime
+import errno
 import functools
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -124,8 +126,28 @@ def _format_for(path) -> str | None:
     return formats[0] if len(formats) == 1 else None
 
 
-def _one_line(exc: BaseException, path) -> str:
-    """The library's message as one line (its 'tried XReader: ...' list shortened)."""
+def _one_line(exc: BaseException, path, grid=None) -> str:
+    """The library's message as one line (its 'tried XReader: ...' list shortened).
+
+    Two failures of a damaged header get words instead of the bare OS/Python error:
+    ``[Errno 22] Invalid argument`` (the reader seeks past a data block whose declared
+    size is impossible, e.g. a GelSight .tmd declaring 4294967295 x 4294967295 points)
+    and a MemoryError (a declared grid larger than memory); ``grid`` is the declared
+    (nx, ny) where known.
+    """
+    if isinstance(exc, (OSError, MemoryError, OverflowError)) and (
+            not isinstance(exc, OSError) or exc.errno == errno.EINVAL):
+        try:
+            size = f"{Path(path).stat().st_size} bytes"
+        except OSError:
+            size = "its size unknown"
+        declared = (f"its header declares {int(grid[0])} x {int(grid[1])} points,"
+                    if grid is not None else "its header declares a data block")
+        why = ("more than memory holds" if isinstance(exc, MemoryError)
+               else "at an impossible offset")
+        return (f"{declared} {why} ({_bare(exc)}; the file has {size}): the header is "
+                f"damaged or the file is not a complete {Path(path).suffix or 'instrument'} "
+                f"file; export it again from the instrument's software")
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     if not lines:
         return type(exc).__name__
@@ -134,6 +156,10 @@ def _one_line(exc: BaseException, path) -> str:
         return f"no SurfaceTopography reader recognises it ({len(tried)} tried)"
     text = "; ".join(lines)
     return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _bare(exc: BaseException) -> str:
+    return str(exc) or type(exc).__name__
 
 
 def jsonable(value):
@@ -257,7 +283,7 @@ def read(path, options, rows=None) -> HeightMap:
         topo = reader.topography(channel_index=ch.index, **kwargs)
     except Exception as exc:  # noqa: BLE001 -- as in _open: any library failure, one line
         raise InputFormatError(f"SurfaceTopography cannot read {name!r}: "
-                               f"{_one_line(exc, path)}") from exc
+                               f"{_one_line(exc, path, ch.nb_grid_pts)}") from exc
     unit = parse_unit(str(file_unit), "unit")
     meta = {"format": f"surfacetopography ({reader.format()})", "height_unit": unit,
             "length_unit": unit, "channel": ch.name,
