@@ -381,10 +381,12 @@ class SurfacePreparation:
             raise ParameterError(f"--despike = {sigma!r} must be a positive number of robust "
                                  "standard deviations, e.g. 5")
         _positive_length(self.pixel_size, "--pixel-size")
-        if self.height_unit is not None:
-            from roughcli.surface.heightmap import parse_unit
+        from roughcli.surface.heightmap import parse_unit
 
+        if self.height_unit is not None:
             parse_unit(self.height_unit, "--height-unit")
+        if self.length_unit is not None:  # refused before reading, even if unused
+            parse_unit(self.length_unit, "--length-unit")
 
     @property
     def filtered(self) -> bool:
