@@ -100,6 +100,14 @@ def test_solve_messages(cli, tmp_path, args, message):
     assert stderr_of(res) == f"roughcontact: error: {message}\n"
 
 
+def test_info_refuses_an_unknown_length_unit(cli, tmp_path):
+    path = write_csv(tmp_path / "m.csv", small_heights_um())
+    res = cli("info", path, "--length-unit", "inch")
+    assert res.exit_code == 2
+    assert stderr_of(res) == ("roughcontact: error: unknown --length-unit 'inch': use one of "
+                              "m, mm, um (or µm), nm\n")
+
+
 def test_sweep_loads_message_names_the_flag(cli, tmp_path):
     path = write_csv(tmp_path / "m.csv", small_heights_um())
     res = cli("sweep", path, "--loads=-1,2", "-o", "s.nc")

@@ -135,6 +135,10 @@ def info(
 
     from roughcli.io import ReadOptions
     from roughcli.runs.info import describe
+    from roughcli.surface.heightmap import parse_unit
+
+    if length_unit is not None:  # refused before reading, as solve does, even if unused
+        guarded(debug, parse_unit, length_unit, "--length-unit")
 
     options = ReadOptions(pixel_size=pixel_size, height_unit=height_unit, dataset=dataset,
                           length_unit=length_unit, resample=resample, channel=channel,
