@@ -255,3 +255,19 @@ def test_tmd_read_through_a_symlink_a_space_and_read_only(cli, tmp_path):
         cli.ok("info", path)
         cli.ok("solve", path, "--load", "1", "--sections", "0", "-o", tmp_path / "o.nc",
                "--overwrite", "-q")
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--bogus"], "no such option: --bogus (see roughcontact -h)"),
+    (["bogus"], "no such command 'bogus' (see roughcontact -h)"),
+    (["plot", "r.nc", "--dpi", "high"], "--dpi 'high' is not a number: give a number"),
+])
+def test_top_level_and_other_commands_are_one_line(cli, args, message):
+    res = cli(*args)
+    assert res.exit_code == 2
+    assert stderr_of(res) == f"roughcontact: error: {message}\n"
+
+
+def test_no_arguments_still_shows_the_help(cli):
+    res = cli()
+    assert "Usage:" in res.output and "Commands:" in res.output

@@ -43,7 +43,14 @@ class _OneDefaultStyle(typer.core.TyperGroup):
 
     def parse_args(self, ctx, args):
         self._raw_args = list(args)  # for the value of a refused option (one-line message)
-        return super().parse_args(ctx, args)
+        if not args:  # no arguments: the help (click's NoArgsIsHelp, a usage error too)
+            return super().parse_args(ctx, args)
+        from roughcli.cli._usage import USAGE_ERROR, usage_message
+
+        try:
+            return super().parse_args(ctx, args)
+        except USAGE_ERROR as exc:  # an unknown top-level option, e.g. roughcontact --bogus
+            fail(usage_message(exc, None, args), EXIT_BAD_INPUT)
 
     def invoke(self, ctx):
         """A bad command line is one ``roughcontact: error:`` line and exit 2, like every
