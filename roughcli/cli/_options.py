@@ -13,6 +13,7 @@ import functools
 import inspect
 import math
 import sys
+import time
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -227,6 +228,7 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
                   TimeRemainingColumn(), TextColumn("{task.fields[detail]}", markup=False),
                   console=console, transient=True) as progress:
         task = progress.add_task(description, total=total, detail="")
+        last = {"total": total, "drawn": time.monotonic()}
 
         def tick(i, n, item):
             # n: the total, which may change (a batch learns each file's sections as it
@@ -234,6 +236,12 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
             done[0] = i
             progress.update(task, completed=i, total=n,
                             detail=getattr(item, "progress_detail", ""))
-            progress.refresh()  # every step drawn (a pipe or a slow refresh shows each)
+            now = time.monotonic()
+            # drawn at once when the total changes, at the end, or 0.1 s after the last
+            # drawing (a drawing costs ~1.3 ms: one per step would cost 6 s in a
+            # 5000-step sweep); rich's own refresh fills in at 10 per second
+            if n != last["total"] or i == n or now - last["drawn"] >= 0.1:
+                progress.refresh()
+                last["total"], last["drawn"] = n, now
 
         yield tick
