@@ -584,15 +584,28 @@ def test_batch_progress_reports_sections_to_the_library_callback(tmp_path):
     assert seen == [(2, 6, False), (6, 9, False), (12, 12, True)]
 
 
-def test_areal_sweep_batch_bar_counts_steps(tmp_path):
+def test_areal_sweep_batch_bar_counts_steps(cli, tmp_path, monkeypatch):
+    """batch --areal with a sweep: the bar counts the steps of all maps (3 per map)."""
+    import contextlib
+
     from conftest import write_h5
 
+    import roughcli.cli.batch as batch
+
+    seen = []
+
+    @contextlib.contextmanager
+    def recorder(console, description, total, quiet, done):
+        seen.append((description, total))
+
+        def tick(i, n, item):
+            done[0] = i
+            seen.append((i, n, getattr(item, "progress_detail", None)))
+
+        yield tick
+
+    monkeypatch.setattr(batch, "progress_callback", recorder)
     paths = [write_h5(tmp_path / f"a{k}.h5", {"heights": small_heights_um(16, 16, seed=k)})
              for k in (1, 2)]
-    text, code = _run_in_terminal(["batch", *paths, "--areal", "--mean-pressures", "1,2,5",
-                                   "-o", "a.nc"], tmp_path)
-    assert code == 0, text
-    frames = [" ".join(ln.split()) for ln in text.splitlines() if ln.strip().startswith("sweep steps")]
-    counts = [re.search(r"(\d+)/(\d+)", f).groups() for f in frames]
-    assert ("3", "6") in counts and counts[-1] == ("6", "6"), frames
-    assert "2 of 2 maps" in frames[-1]
+    cli.ok("batch", *paths, "--areal", "--mean-pressures", "1,2,5", "-o", "a.nc", "-q")
+    assert seen == [("sweep steps", 6), (3, 6, "1 of 2 maps"), (6, 6, "2 of 2 maps")]

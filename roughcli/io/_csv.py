@@ -202,8 +202,10 @@ def read(path, options, rows=None) -> HeightMap:
         which = ("its one data line is not" if count == 1 else
                  f"none of its {count} data lines is" if count == len(sample) else
                  f"none of its first {len(sample)} data lines is")
-        raise NotNumericError(f"{name!r} is not a height table: {which} a row of numbers; "
-                              f"{READ_FORMATS}")
+        # not NotNumericError: no text reader (ours or SurfaceTopography's) reads a file
+        # without a row of numbers, so the second reader is not tried
+        raise InputFormatError(f"{name!r} is not a height table: {which} a row of numbers; "
+                               f"{READ_FORMATS}")
     first = sample[0][1]
     delimiter = next((d for d in (",", ";", "\t") if d in first), None)
     delimiter, comma = decimal_mark(sample, delimiter, getattr(options, "decimal", None),
