@@ -119,7 +119,11 @@ def build_run(config, *, command: str, areal: bool, run):
         text = flag_names(str(exc), given)
         if text == str(exc):
             raise
-        raise type(exc)(text) from exc
+        try:
+            renamed = type(exc)(text)
+        except TypeError:  # an error class with another signature: its own words
+            raise exc from None
+        raise renamed from exc
 
 
 def _option_flags() -> dict:
