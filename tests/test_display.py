@@ -609,3 +609,15 @@ def test_areal_sweep_batch_bar_counts_steps(cli, tmp_path, monkeypatch):
              for k in (1, 2)]
     cli.ok("batch", *paths, "--areal", "--mean-pressures", "1,2,5", "-o", "a.nc", "-q")
     assert seen == [("sweep steps", 6), (3, 6, "1 of 2 maps"), (6, 6, "2 of 2 maps")]
+
+
+def test_sweep_lists_skipped_sections_once(cli, tmp_path):
+    res = cli("sweep", _holes_map(tmp_path), "--all-sections", "--loads", "1,2", "-o", "h.nc",
+              "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert ("roughcontact: warning: 10 of 16 sections skipped for invalid points (y = 20, 30, "
+            "40, 50, 60 um and 5 more); the first, y = 20 um: 20 consecutive invalid points") in err
+    assert ("roughcontact: warning: 20 of 32 steps failed (status in the file; 10 sections "
+            "skipped for invalid points (above))") in err
+    assert err.count("consecutive invalid points") == 1

@@ -139,6 +139,11 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
     guarded(debug, check_output_path, out_path, overwrite)
     out_state = guarded(debug, target_state, out_path)
     prep = read_input(debug, prepare, input, cfg, control, step_values)
+    skipped = [] if areal else [k for k, m in prep.missing.items() if m.skip]
+    if skipped:  # one warning listing them, as solve (the failed steps then count them)
+        from roughcli.cli.solve import skipped_warning
+
+        console.print(skipped_warning(prep, skipped), markup=False, soft_wrap=True)
     done = [0]
     if areal:
         total, compress = len(step_values), prep.base.config.output.compress
@@ -166,9 +171,17 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
 
     bad = ~np.isin(ds["status"].values, list(SUCCESS_STATUSES))
     if bad.any():
+        from roughcli.solvers import SKIPPED
+
+        status = np.asarray(ds["status"].values)
+        others = bad & (status != SKIPPED)
+        parts = []
+        if (bad & ~others).any():
+            parts.append(f"{len(skipped)} sections skipped for invalid points (above)")
+        if others.any():
+            parts.append(f"first: {ds['status_message'].values[others][0]}")
         console.print(f"roughcontact: warning: {int(bad.sum())} of {bad.size} steps failed "
-                      f"(status in the file; first: {ds['status_message'].values[bad][0]})",
-                      markup=False, soft_wrap=True)
+                      f"(status in the file; {'; '.join(parts)})", markup=False, soft_wrap=True)
         # an internal error is a bug: exit 1 even without --strict (the file is written)
         steps = np.ravel(ds["status"].values), np.ravel(ds["status_message"].values)
         report_internal_errors(console, [(f"step {i}", st, msg, "") for i, (st, msg)
