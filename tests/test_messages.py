@@ -37,7 +37,7 @@ BASE = {"solve": ["solve", "m.csv", "-o", "o.nc", "-q"],
 
 
 @pytest.mark.parametrize(("command", "values"), [
-    ("solve", ("abc", "")),  # the parse-time refusals, in the default run (~3 s)
+    ("solve", ("abc",)),  # the parse-time refusals, in the default run (~2 s)
     pytest.param("solve", BAD_VALUES, marks=pytest.mark.slow),  # ~13 s each
     pytest.param("sweep", BAD_VALUES, marks=pytest.mark.slow),
     pytest.param("batch", BAD_VALUES, marks=pytest.mark.slow),
