@@ -194,6 +194,14 @@ def runner():
     return CliRunner()
 
 
+@pytest.fixture(autouse=True)
+def _no_inherited_columns(monkeypatch):
+    """No COLUMNS from the test runner: pytest-xdist's workers export COLUMNS=80, which
+    the CLI honours as the width asked for (a pipe's COLUMNS is); a test that wants a
+    width passes it (``cli(..., env={"COLUMNS": "70"})``)."""
+    monkeypatch.delenv("COLUMNS", raising=False)
+
+
 class Cli:
     """``cli(args)`` runs ``roughcontact <args>`` in process, in ``tmp_path``."""
 
