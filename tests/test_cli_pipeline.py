@@ -104,7 +104,7 @@ def test_strict_exits_1_when_a_section_fails(tmp_path):
     assert row["force"] == "nan" and int(row["status"]) != 0
     proc = run(*args, "-o", "b.nc", "--strict", cwd=tmp_path)
     assert proc.returncode == 1
-    assert "roughcontact: warning: 1 of 1 sections failed: y=0 (Clarabel returned status " \
+    assert "roughcontact: warning: 1 of 1 sections failed: y = 0 mm (Clarabel returned status " \
            "'user_limit')" in proc.stderr
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:  # written all the same
         assert int(ds.status.values[0]) not in (0, 1, 2)
@@ -118,7 +118,8 @@ def test_strict_exits_0_when_every_section_converges(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["solve", "missing.h5"], "input file 'missing.h5' does not exist"),
     (["solve", *WAVY, "--g0", "0.1", "--load", "10"], "give only one of --g0 (mm) and --load"),
-    (["solve", *WAVY, "--format", "xml"], "Invalid value for '--format'"),
+    (["solve", *WAVY, "--format", "xml"],
+     "roughcontact: error: --format 'xml' is not one of table, csv, json: give one of them\n"),
 ])
 def test_bad_input_exits_2(tmp_path, args, message):
     proc = run(*args, cwd=tmp_path)

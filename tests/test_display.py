@@ -340,8 +340,9 @@ def test_batch_progress_counts_sections_across_files(cli, tmp_path, monkeypatch)
     res = cli("batch", *paths, "--sections", "0,0.01", "--g0", "0", "-o", "b.nc", "-q",
               "--workers", "1")
     assert res.exit_code == 0, stderr_of(res)
-    assert details == [(1, 3, "2 sections solved"), (2, 3, "4 sections solved"),
-                       (3, 3, "6 sections solved")]
+    # sections across files: 2 per file; the total is estimated until the last is read
+    assert details == [(2, 6, "1 of 3 files read, total estimated"),
+                       (4, 6, "2 of 3 files read, total estimated"), (6, 6, "3 of 3 files read")]
 
 
 def test_progress_bar_shows_the_time_left_and_the_detail(monkeypatch):
@@ -364,3 +365,259 @@ def test_progress_bar_shows_the_time_left_and_the_detail(monkeypatch):
     assert "solving sections" in text and "3/4" in text
     assert re.search(r"eta \d+:\d\d:\d\d|eta -:--:--", text), text
     assert "iteration 9: residual 1.1 x tol" in text
+
+
+# --- issue 20 leftovers: titles, widths ------------------------------------------------------
+
+
+def test_single_profile_title_says_single_profile(cli, tmp_path):
+    """A 1-D input has one section: the title said "5 evenly spaced rows"."""
+    path = write_csv(tmp_path / "p.csv", small_heights_um(1, 48))
+    res = cli("solve", path, "-o", "p.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("p.csv: displacement control, E' = 230769 MPa, l = 1.0 mm, solver fast; "
+            "sections: the single profile (a 1-D input: one section, y = 0)") \
+        in " ".join(stderr_of(res).split())
+    assert "evenly spaced" not in stderr_of(res)
+
+
+def test_small_map_title_says_every_row(cli, tmp_path):
+    path = write_csv(tmp_path / "m3.csv", small_heights_um(3, 48))
+    res = cli("solve", path, "-o", "m3.nc")
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("sections: every row (the map has 3 rows, at most the 5 solved by default)"
+            in " ".join(stderr_of(res).split()))
+
+
+def test_columns_sets_the_table_width_in_a_pipe(cli, small_map_csv):
+    """stderr is not a terminal under the runner; COLUMNS is still the width asked for."""
+    res = cli("solve", small_map_csv, "--sections", "0", "-o", "w.nc", env={"COLUMNS": "70"})
+    assert res.exit_code == 0, stderr_of(res)
+    err = stderr_of(res)
+    table = [ln for ln in err.splitlines() if ln[:1] in "┏┃┡│└"]
+    assert table and max(len(ln) for ln in table) <= 70
+    assert "columns not shown at this width: peak, penetr., |p e|, time" in unwrap(err)
+    wide = cli("solve", small_map_csv, "--sections", "0", "-o", "w2.nc", env={"COLUMNS": "200"})
+    assert "columns not shown" not in stderr_of(wide)
+
+
+# --- warnings: one line for many sections ------------------------------------------------------
+
+
+def _holes_map(tmp_path):
+    z = small_heights_um(16, 48)
+    z[2:12, 10:30] = np.nan  # rows 2..11 (y = 0.02 .. 0.11 mm): 20 invalid points each
+    return write_csv(tmp_path / "holes.csv", z)
+
+
+def test_skipped_sections_are_one_warning_listing_them(cli, tmp_path):
+    res = cli("solve", _holes_map(tmp_path), "--all-sections", "-o", "h.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert ("roughcontact: warning: 10 of 16 sections skipped for invalid points (y = 20, 30, "
+            "40, 50, 60 um and 5 more); the first, y = 20 um: 20 consecutive invalid points at "
+            "x = 0.1 to 0.29 mm exceed --max-gap 5; raise it to interpolate across, or use "
+            "other sections") in err
+    assert err.count("consecutive invalid points") == 1  # not once more per failed section
+    assert "roughcontact: warning: 10 of 16 sections failed: 10 skipped for invalid points " \
+           "(above)" in err
+
+
+def test_edge_warning_quotes_the_range_of_shares_and_rounds_y(cli):
+    import xarray as xr
+
+    res = cli("solve", SAMPLE_DATA / "liner.h5", "--config", CONFIGS / "paper-liner.toml",
+              "--every", "4", "-o", "e.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    with xr.open_dataset(cli.folder / "e.nc") as ds:
+        share = ds["edge_load_share"].values
+        over = share > float(ds.attrs["edge_load_threshold"])
+        ys, flagged = ds["y"].values[over], share[over]
+    assert over.sum() == 7 and round(flagged.min(), 2) != round(flagged.max(), 2)
+    shown = ", ".join(f"{1000 * y:.4g}" for y in ys[:5])  # 0.3926 mm -> 392.6 um
+    low, high = round(100 * flagged.min()), round(100 * flagged.max())
+    assert (f"roughcontact: warning: 7 of 176 sections (y = {shown} um and 2 more): edge "
+            f"loading: {low}-{high}% of the force is on the outer 10% of the section") \
+        in unwrap(stderr_of(res))
+    assert (low, high) == (36, 41)  # the liner's flagged sections (paper-liner.toml)
+
+
+def test_contact_law_table_flags_a_power_fit_with_omega_at_bound(cli, small_map_csv):
+    """A degenerate power fit (power_omega_at_bound = 1) is flagged in the fits table."""
+    import xarray as xr
+
+    cli.ok("sweep", small_map_csv, "--sections", "0,0.04", "--loads", "1,2,5,10,20", "-o",
+           "s.nc", "-q")
+    with xr.open_dataset(cli.folder / "s.nc") as ds:
+        ds = ds.load()
+    assert ds["power_omega_at_bound"].values.tolist() == [0, 0]
+    res = cli.ok("summary", "s.nc", "--contact-law", env={"COLUMNS": "250"})
+    assert "Omega at bound" not in stderr_of(res) and "power fit" not in stderr_of(res)
+    ds["power_omega_at_bound"].values[1] = 1  # as fit_power_law reports a degenerate fit
+    ds.to_netcdf(cli.folder / "bound.nc", engine="h5netcdf")
+    res = cli.ok("summary", "bound.nc", "--contact-law", env={"COLUMNS": "250"})
+    err = stderr_of(res)
+    fits = err.split("asperity contact laws")[1]
+    rows = [ln for ln in fits.splitlines() if ln.startswith("│")]
+    cells = [[c.strip() for c in row.split("│")] for row in rows]
+    assert "ok" in cells[0] and "Omega at bound" in cells[1] and "Omega at bound" not in cells[0]
+    assert ("power fit of 1 of 2 sections: Omega at the end of the searched interval, so the "
+            "steps do not determine it") in " ".join(fits.split())
+
+
+# --- help cosmetics ------------------------------------------------------------------------
+
+COMMANDS = ("solve", "sweep", "batch", "info", "summary", "plot", "verify")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_is_plain_text_with_one_default_style(command):
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    text = runner.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).output
+    assert runner.invoke(app, [command, "-h"], env={"COLUMNS": "200"}).output == text
+    usage = text.splitlines()[0]
+    assert "{" not in usage and "}" not in usage, usage
+    assert "``" not in text  # RST markup of docstrings
+    assert not re.search(r"\(default [^:]", unwrap(text)), re.findall(r"\(default [^:].{20}",
+                                                                     unwrap(text))
+
+
+def test_help_usage_names_arguments_in_capitals():
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    assert runner.invoke(app, ["solve", "-h"]).output.splitlines()[0].endswith(
+        "solve [OPTIONS] INPUT")
+    assert runner.invoke(app, ["batch", "-h"]).output.splitlines()[0].endswith(
+        "batch [OPTIONS] INPUTS...")
+    assert runner.invoke(app, ["-h"]).exit_code == 0
+
+
+def test_help_counter_is_a_file_and_verify_names_its_groups():
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    runner = CliRunner()
+    solve_help = runner.invoke(app, ["solve", "--help"], env={"COLUMNS": "200"}).output
+    assert re.search(r"--counter <file>\s", solve_help)
+    verify_help = " ".join(runner.invoke(app, ["verify", "--help"], env={"COLUMNS": "200"}).output.split())
+    for group in ("sections (Hertz, Westergaard", "hardness", "sweeps", "areal operator",
+                  "areal solver", "stress"):
+        assert group in verify_help, group
+    assert "(default: fast, the one solve uses)" in verify_help
+
+
+# --- batch progress: sections across files, in a real terminal ---------------------------------
+
+
+def _run_in_terminal(args, cwd, columns=200):
+    """``python -m roughcli ARGS`` with stderr on a pseudo-terminal (the progress bar is
+    drawn only on a terminal); its stderr with the terminal codes removed, and the exit code."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    master, slave = pty.openpty()
+    env = dict(os.environ, PYTHONPATH=str(REPO), COLUMNS=str(columns), TERM="xterm")
+    proc = subprocess.Popen([sys.executable, "-m", "roughcli", *map(str, args)], cwd=cwd,
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=slave,
+                            env=env)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    code = proc.wait(timeout=120)
+    text = b"".join(chunks).decode("utf-8", "replace")
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)  # colours
+    return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "\n", text).replace("\r", "\n"), code  # moves
+
+
+def test_batch_bar_counts_sections_across_files_and_says_the_total_grows(tmp_path):
+    """Three maps of 2, 4 and 6 rows, every row a section, one worker (files in order).
+
+    After the first file: 2 done of 2 + 2 x 2 = 6 estimated; after the second: 6 of
+    6 + 1 x 3 = 9; after the third: 12 of 12, exact.
+    """
+    paths = [write_csv(tmp_path / f"m{k}.csv", small_heights_um(k, 48)) for k in (2, 4, 6)]
+    text, code = _run_in_terminal(["batch", *paths, "--all-sections", "--g0", "0",
+                                   "--workers", "1", "-o", "b.nc"], tmp_path)
+    assert code == 0, text
+    frames = [" ".join(ln.split()) for ln in text.splitlines() if "sections (total" in ln]
+    assert frames, text
+    assert all(f.startswith("sections (total estimated until every file is read)")
+               for f in frames)
+    counts = [re.search(r"(\d+)/(\d+|\?)", f).groups() for f in frames]
+    assert ("2", "6") in counts and ("6", "9") in counts and counts[-1] == ("12", "12")
+    assert any("1 of 3 files read, total estimated" in f for f in frames)
+    assert "3 of 3 files read" in frames[-1] and "estimated" not in frames[-1].split("read")[-1]
+    known = [f for f, (_, total) in zip(frames, counts) if total != "?"]
+    assert known and all(re.search(r"eta (\d+:\d\d:\d\d|-:--:--)", f) for f in known)
+
+
+def test_batch_progress_reports_sections_to_the_library_callback(tmp_path):
+    """run_batch's on_progress: done and total in sections (the numbers above)."""
+    from roughcli.config import build_config
+    from roughcli.runs.batch import run_batch
+
+    paths = [write_csv(tmp_path / f"m{k}.csv", small_heights_um(k, 48)) for k in (2, 4, 6)]
+    seen = []
+    run_batch(paths, build_config(None).with_values(sections__all=True, loading__g0=0.0),
+              workers=1, on_progress=lambda p: seen.append((p.sections_done, p.sections_total,
+                                                            p.final)))
+    assert seen == [(2, 6, False), (6, 9, False), (12, 12, True)]
+
+
+def test_areal_sweep_batch_bar_counts_steps(cli, tmp_path, monkeypatch):
+    """batch --areal with a sweep: the bar counts the steps of all maps (3 per map)."""
+    import contextlib
+
+    from conftest import write_h5
+
+    import roughcli.cli.batch as batch
+
+    seen = []
+
+    @contextlib.contextmanager
+    def recorder(console, description, total, quiet, done):
+        seen.append((description, total))
+
+        def tick(i, n, item):
+            done[0] = i
+            seen.append((i, n, getattr(item, "progress_detail", None)))
+
+        yield tick
+
+    monkeypatch.setattr(batch, "progress_callback", recorder)
+    paths = [write_h5(tmp_path / f"a{k}.h5", {"heights": small_heights_um(16, 16, seed=k)})
+             for k in (1, 2)]
+    cli.ok("batch", *paths, "--areal", "--mean-pressures", "1,2,5", "-o", "a.nc", "-q")
+    assert seen == [("sweep steps", 6), (3, 6, "1 of 2 maps"), (6, 6, "2 of 2 maps")]
+
+
+def test_sweep_lists_skipped_sections_once(cli, tmp_path):
+    res = cli("sweep", _holes_map(tmp_path), "--all-sections", "--loads", "1,2", "-o", "h.nc",
+              "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    err = unwrap(stderr_of(res))
+    assert ("roughcontact: warning: 10 of 16 sections skipped for invalid points (y = 20, 30, "
+            "40, 50, 60 um and 5 more); the first, y = 20 um: 20 consecutive invalid points") in err
+    assert ("roughcontact: warning: 20 of 32 steps failed (status in the file; 10 sections "
+            "skipped for invalid points (above))") in err
+    assert err.count("consecutive invalid points") == 1

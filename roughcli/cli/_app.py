@@ -35,9 +35,46 @@ class _OneDefaultStyle(typer.core.TyperGroup):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
+        self._raw_args: list[str] = []
         for command in self.commands.values():
             for param in command.params:
                 _one_default_style(param)
+                _plain_usage(param)
+
+    def parse_args(self, ctx, args):
+        self._raw_args = list(args)  # for the value of a refused option (one-line message)
+        if not args:  # no arguments: the help (click's NoArgsIsHelp, a usage error too)
+            return super().parse_args(ctx, args)
+        from roughcli.cli._usage import USAGE_ERROR, usage_message
+
+        try:
+            return super().parse_args(ctx, args)
+        except USAGE_ERROR as exc:  # an unknown top-level option, e.g. roughcontact --bogus
+            fail(usage_message(exc, None, args), EXIT_BAD_INPUT)
+
+    def invoke(self, ctx):
+        """A bad command line is one ``roughcontact: error:`` line and exit 2, like every
+        other error (:func:`roughcli.cli._usage.usage_message`), not click's usage block."""
+        from roughcli.cli._usage import USAGE_ERROR, usage_message
+
+        try:
+            return super().invoke(ctx)
+        except USAGE_ERROR as exc:
+            raw = self._raw_args
+            command = raw[0] if raw and raw[0] in self.commands else None
+            fail(usage_message(exc, command, raw[1:]), EXIT_BAD_INPUT)
+
+
+def _plain_usage(param) -> None:
+    """An argument in the usage line as ``INPUT`` (``[INPUT]`` when optional, ``...`` when
+    repeated), the convention of click and of most tools, not typer's ``{input}``."""
+    if getattr(param, "param_type_name", "") != "argument":
+        return
+    name = (param.metavar or param.name or "").upper()
+    piece = name if param.required else f"[{name}]"
+    if param.nargs != 1:
+        piece += "..."
+    param.get_usage_pieces = lambda ctx, piece=piece: [piece]
 
 
 def _one_default_style(param) -> None:
@@ -60,6 +97,7 @@ app = typer.Typer(
     help="Elastic contact of measured rough surfaces: plane-strain sections of a height map (solve), the whole map as one areal contact (solve --areal), load or approach sweeps (sweep), many files at once (batch), and what a file holds (info), its results (summary), figures (plot) and the checks against closed forms (verify).",
     no_args_is_help=True,
     add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},  # -h as well, as most tools
     pretty_exceptions_enable=False,
     # Plain (click) help and usage errors: rich's help renderer imports rich.markdown and
     # markdown_it (~0.3 s), which made `roughcontact --help` take 0.8 s. Usage errors are
@@ -74,9 +112,19 @@ def stderr_console():
     # emoji=False: user text such as `--loads 1:100:8` or a file `run:100:a.csv` is never
     # turned into an emoji (rich reads `:100:` as one even with markup=False)
     console = Console(stderr=True, highlight=False, emoji=False)
-    if not console.is_terminal:  # a log file or CI: do not squeeze tables into 80 columns
+    if not console.is_terminal and not _columns():
+        # a log file or CI: do not squeeze tables into 80 columns; COLUMNS, where set,
+        # is the width asked for (a pipe, a test) and rich has already taken it
         console.width = 160
     return console
+
+
+def _columns() -> int | None:
+    """``COLUMNS`` as a width, or None when unset or not a positive integer."""
+    import os
+
+    text = os.environ.get("COLUMNS", "").strip()
+    return int(text) if text.isdigit() and int(text) > 0 else None
 
 
 def fail(message: str, code: int = EXIT_BAD_INPUT):
@@ -98,7 +146,9 @@ def guarded(debug: bool, fn, *args, **kwargs):
     except RoughContactError as exc:
         if debug:
             traceback.print_exc()
-        fail(str(exc), exc.exit_code)
+        from roughcli.cli._usage import cli_words
+
+        fail(cli_words(str(exc)), exc.exit_code)
     except MemoryError:
         if debug:
             traceback.print_exc()

@@ -13,6 +13,7 @@ import functools
 import inspect
 import math
 import sys
+import time
 from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
@@ -73,9 +74,11 @@ def parse_g0(value: str | None):
     try:
         g0 = float(value)
     except ValueError:
-        raise typer.BadParameter(f"{value!r} is not a length in mm (or 'auto')") from None
+        raise typer.BadParameter(f"--g0 {value!r} is not a length: give --g0 a number in mm "
+                                 f"(positive = apart) or 'auto'") from None
     if not math.isfinite(g0):
-        raise typer.BadParameter(f"{value!r} is not a finite length in mm")
+        raise typer.BadParameter(f"--g0 {value!r} is not a finite length: give --g0 a number "
+                                 f"in mm (positive = apart) or 'auto'")
     return g0
 
 
@@ -92,7 +95,7 @@ ArealBatchOpt = Annotated[bool, typer.Option("--areal", help="Solve (or with --m
 _BY_NAME = {p.name: p for p in PARAMS}
 
 CounterOpt = Annotated[Path | None, typer.Option("--counter", help="The counter-face's measured map (ring against liner): solved as the composite z = z1 + z2 against a flat, read and form-removed like the input (default: none, a smooth counter-body).", show_default=False)]
-CounterShiftOpt = Annotated[str | None, typer.Option("--counter-shift", help="X,Y in mm: where the counter's first pixel sits in the input's frame (default 0,0).", show_default=False)]
+CounterShiftOpt = Annotated[str | None, typer.Option("--counter-shift", help="X,Y in mm: where the counter's first pixel sits in the input's frame (default: 0,0).", show_default=False)]
 Conductivity1Opt = Annotated[float | None, typer.Option("--conductivity1", help="Thermal conductivity of the rough body in W/(m K): with --conductivity2, the contact conductance per step (default: none).", show_default=False)]
 Conductivity2Opt = Annotated[float | None, typer.Option("--conductivity2", help="Thermal conductivity of the counter-body in W/(m K) (default: none).", show_default=False)]
 
@@ -117,7 +120,13 @@ def option_annotation(name: str, command: str = "solve"):
     else:
         typ = bool  # a plain on switch such as --all-sections: off unless given
     names = (p.switch,) if p.switch else (p.flag,)
-    return Annotated[typ, typer.Option(*names, help=p.help_for(command), show_default=False)]
+    extra = {"metavar": _METAVARS[name]} if name in _METAVARS else {}
+    return Annotated[typ, typer.Option(*names, help=p.help_for(command), show_default=False,
+                                       **extra)]
+
+
+#: What the help shows for options whose value is not a plain string or number.
+_METAVARS = {"counter": "<file>"}
 
 
 # The description's options that `info` also takes (its reading options).
@@ -219,9 +228,20 @@ def progress_callback(console, description: str, total: int, quiet: bool, done: 
                   TimeRemainingColumn(), TextColumn("{task.fields[detail]}", markup=False),
                   console=console, transient=True) as progress:
         task = progress.add_task(description, total=total, detail="")
+        last = {"total": total, "drawn": time.monotonic()}
 
         def tick(i, n, item):
+            # n: the total, which may change (a batch learns each file's sections as it
+            # reads it); None keeps it unknown
             done[0] = i
-            progress.update(task, completed=i, detail=getattr(item, "progress_detail", ""))
+            progress.update(task, completed=i, total=n,
+                            detail=getattr(item, "progress_detail", ""))
+            now = time.monotonic()
+            # drawn at once when the total changes, at the end, or 0.1 s after the last
+            # drawing (a drawing costs ~1.3 ms: one per step would cost 6 s in a
+            # 5000-step sweep); rich's own refresh fills in at 10 per second
+            if n != last["total"] or i == n or now - last["drawn"] >= 0.1:
+                progress.refresh()
+                last["total"], last["drawn"] = n, now
 
         yield tick

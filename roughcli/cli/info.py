@@ -128,13 +128,17 @@ def info(
     """Shape, size, spacing, units, invalid points and height parameters of a height map.
 
     --format table prints a table on stderr; json (the full description) or csv (one
-    ``quantity,value`` row per scalar) go to stdout.
+    'quantity,value' row per scalar) go to stdout.
     """
     fmt = resolve_format(fmt, json_out)
     import warnings
 
     from roughcli.io import ReadOptions
     from roughcli.runs.info import describe
+    from roughcli.surface.heightmap import parse_unit
+
+    if length_unit is not None:  # refused before reading, as solve does, even if unused
+        guarded(debug, parse_unit, length_unit, "--length-unit")
 
     options = ReadOptions(pixel_size=pixel_size, height_unit=height_unit, dataset=dataset,
                           length_unit=length_unit, resample=resample, channel=channel,

@@ -117,7 +117,7 @@ def run_attrs(prep, command_line: str | None = None) -> dict:
         **described(cfg, "loading.boundary"),
         "sections_chosen": describe_choice(SectionChoice(
             positions=cfg.sections.positions, every=cfg.sections.every,
-            all=bool(cfg.sections.all))),
+            all=bool(cfg.sections.all)), ny=int(prep.heightmap.full_shape[0])),
         **described(cfg, "solver.name", "solver.tol"),
         "solver_max_iter": _max_iter(cfg),
         **stress_attrs(cfg),
@@ -260,11 +260,14 @@ def edge_attrs(sections) -> dict:
     shares = [(s.y, s.edge_load_share) for s in sections if math.isfinite(s.edge_load_share)]
     flagged = [y for y, share in shares if edge_warning(share) is not None]
     worst = max((share for _, share in shares), default=math.nan)
+    least = min((share for _, share in shares if edge_warning(share) is not None),
+                default=None)
     return {
         "edge_load_window": DEFAULT_WINDOW,
         "edge_load_threshold": default_threshold(),
         "edge_load_sections": ", ".join(f"{y:.6g}" for y in flagged) or "none",
-        "edge_load_warning": (edge_warning(worst) or "none") if flagged else "none",
+        "edge_load_warning": (edge_warning(worst, least=least) or "none") if flagged
+        else "none",
     }
 
 

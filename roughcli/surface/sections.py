@@ -63,14 +63,24 @@ def default_rows(ny: int) -> np.ndarray:
     return np.floor(j * (ny - 1) / (DEFAULT_SECTIONS - 1) + 0.5).astype(int)
 
 
-def describe_choice(choice: SectionChoice) -> str:
-    """How the sections were chosen, in words (for the table title and the file)."""
+def describe_choice(choice: SectionChoice, ny: int | None = None) -> str:
+    """How the sections were chosen, in words (for the table title and the file).
+
+    ``ny``: the map's rows, where known: a single profile has its one section whatever
+    the choice, and a map of at most :data:`DEFAULT_SECTIONS` rows has every row solved
+    by default (:func:`default_rows`); the words say so instead of "5 evenly spaced".
+    """
+    if ny == 1:
+        return "the single profile (a 1-D input: one section, y = 0)"
     if choice.all:
         return "every row (--all-sections)"
     if choice.every is not None:
         return f"every {choice.every}-th row (--every {choice.every})"
     if choice.positions is not None:
         return "y = " + ", ".join(f"{p:g}" for p in choice.positions) + " mm"
+    if ny is not None and ny <= DEFAULT_SECTIONS:
+        return (f"every row (the map has {ny} rows, at most the {DEFAULT_SECTIONS} solved by "
+                f"default)")
     return DEFAULT_SECTIONS_RULE
 
 
@@ -99,7 +109,8 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
     for y in choice.positions:
         if y < -dy / 2 or y > y_max + dy / 2:
             raise SectionError(
-                f"section y = {y:g} mm is outside the map: valid positions are 0 to {y_max:.6g} mm"
+                f"--sections: section y = {y:g} mm is outside the map: valid positions are "
+                f"0 to {y_max:.6g} mm"
             )
         k = min(max(int(math.floor(y / dy + 0.5)), 0), ny - 1)
         rows.append(k)
