@@ -7,12 +7,20 @@ them missing.
 
 from __future__ import annotations
 
-import hashlib
-import zipfile
-from pathlib import Path
+import os
 
-import numpy as np
-import pytest
+# One BLAS thread per test process, as the CLI runs (roughcli/cli/__init__.py): OpenBLAS
+# threads spin-waiting on a busy machine made one 128^2 flow-factor solve 0.3-0.5 s
+# instead of 0.06 s. Before numpy loads; only where the user set nothing.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import hashlib  # noqa: E402
+import zipfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE_DATA = REPO / "sample_data"

@@ -239,7 +239,7 @@ def test_bad_input():
         pressure_flow_factor(g * np.nan, 1.0, 1.0)
     with pytest.raises(ParameterError, match="`dx` must be a positive spacing in mm"):
         pressure_flow_factor(g, 0.0, 1.0)
-    with pytest.raises(ParameterError, match="`method` must be one of amg, direct"):
+    with pytest.raises(ParameterError, match="`method` must be one of direct, amg"):
         pressure_flow_factor(g, 1.0, 1.0, method="lu")
     with pytest.raises(ParameterError, match="`direction` must be 'x' or 'y'"):
         pressure_flow_factor(g, 1.0, 1.0, direction="z")

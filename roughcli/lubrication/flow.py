@@ -66,7 +66,7 @@ from roughcli.errors import MissingDependencyError, ParameterError, SolverError
 __all__ = ["FlowFactors", "flow_factors", "pressure_flow_factor", "shear_flow_factor",
            "percolates", "patir_cheng", "percolation_point", "solved_gap",
            "FLOW_BOUNDARY_CONDITIONS", "SHEAR_CONVENTION", "FLOW_DISCRETISATION",
-           "FLOW_METHODS", "BALANCE_RTOL"]
+           "FLOW_METHODS", "FLOW_SOLVER", "BALANCE_RTOL"]
 
 #: The boundary conditions of the three Reynolds problems (recorded in the output).
 FLOW_BOUNDARY_CONDITIONS = (
@@ -85,7 +85,13 @@ FLOW_DISCRETISATION = (
     "of g^3 (two half-cells in series), inlet/outlet faces one half-cell; Couette flux of a "
     "face the series value of its two half-cells; components by "
     "scipy.sparse.csgraph.connected_components (4-neighbours, periodic across)")
-FLOW_METHODS = ("amg", "direct")
+#: The default linear solver (recorded in the output as flow_factor_solver).
+FLOW_SOLVER = (
+    "direct: sparse Cholesky by geometric nested dissection with dense fronts "
+    "(roughcli.lubrication.nested), the interior of the grid factorised once for phi_x, "
+    "phi_y and phi_s; flows through inlet and outlet (phi_s: every cross-section) agree "
+    "to 1e-6")
+FLOW_METHODS = ("direct", "amg")
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
 _CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
@@ -227,19 +233,12 @@ def _solve(matrix, rhs, method, x0=None, floating=None):
     """
     if matrix.shape[0] == 0:
         return np.zeros(0)
-    if method == "direct":
-        from scipy.sparse.linalg import splu
-
-        # symmetric positive definite: no pivoting needed, so the symmetric minimum-degree
-        # ordering of A' + A keeps its fill (with pivoting on, SuperLU's default, it does not)
-        return splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
-                    diag_pivot_thresh=0.0).solve(rhs)
     try:
         import pyamg
     except ImportError:
         raise MissingDependencyError(
             "flow factors with method='amg' need pyamg (a dependency of roughcontact): "
-            "pip install pyamg, or use method='direct'") from None
+            "pip install pyamg, or use method='direct' (the default)") from None
     from scipy.sparse.linalg import cg
 
     # Jacobi scaling first: the conductances g^3 span many decades near contacts
@@ -258,6 +257,192 @@ def _solve(matrix, rhs, method, x0=None, floating=None):
         raise SolverError(f"flow factors: AMG-preconditioned CG did not converge in 2000 "
                           f"iterations (info {info}); retry with method='direct'")
     return y * d
+
+
+class _DirectSystem:
+    """The three Reynolds problems of one normalised gap on the shared factorisation.
+
+    All three have the same conductances inside the frame (the grid's edge rows and
+    columns); :class:`~roughcli.lubrication.nested.GridFactor` eliminates the interior once,
+    and each problem factorises only its frame's dense Schur complement.
+    """
+
+    def __init__(self, g, dx, dy):
+        from roughcli.lubrication.nested import GridFactor, frame_nodes
+
+        ny, nx = g.shape
+        self.g, self.dx, self.dy, self.shape = g, dx, dy, (ny, nx)
+        kx, self.ksx = _face(g, np.roll(g, -1, axis=1))  # face (j, i+1/2), periodic
+        ky, _ = _face(g, np.roll(g, -1, axis=0))          # face (j+1/2, i), periodic
+        self.tx, self.ty = kx * (dy / dx), ky * (dx / dy)
+        if nx == 1:  # the periodic face joins a cell to itself: no flow
+            self.tx[:] = 0.0
+        if ny == 1:
+            self.ty[:] = 0.0
+        self.open = g > 0
+        self.frame = frame_nodes(ny, nx)
+        on_frame = np.zeros(ny * nx, dtype=bool)
+        on_frame[self.frame] = True
+        self.on_frame = on_frame
+        # components of the periodic graph that touch no frame cell float in all three
+        # problems: one pinned cell each, shared; the others are pinned per problem
+        labels = self.labels = _face_components(self.tx, self.ty)
+        fixed = ~self.open.ravel()
+        comps, first = np.unique(labels[~fixed], return_index=True)
+        touches = np.isin(comps, labels[on_frame & ~fixed])
+        fixed[np.flatnonzero(~fixed)[first[~touches]]] = True
+        self.fixed = fixed
+        d = self._diagonal(self.tx, self.ty, 0.0)
+        self.scale = 1.0 / np.sqrt(np.where(fixed | (d.ravel() <= 0), 1.0, d.ravel()))
+        off_x, off_y = self._off(self.tx, self.ty, fixed)
+        self.factor = GridFactor(np.ones((ny, nx)), off_x, off_y)
+
+    @staticmethod
+    def _diagonal(tx, ty, dirichlet):
+        return tx + np.roll(tx, 1, axis=1) + ty + np.roll(ty, 1, axis=0) + dirichlet
+
+    def _off(self, tx, ty, fixed):
+        ny, nx = self.shape
+        s, f = self.scale.reshape(ny, nx), fixed.reshape(ny, nx)
+        off_x = np.where(f | np.roll(f, -1, axis=1), 0.0, -tx * s * np.roll(s, -1, axis=1))
+        off_y = np.where(f | np.roll(f, -1, axis=0), 0.0, -ty * s * np.roll(s, -1, axis=0))
+        return off_x, off_y
+
+    def solve(self, tx, ty, dirichlet, rhs, labels):
+        """p of (L(tx, ty) + diag(dirichlet)) p = rhs with floating components pinned.
+
+        ``tx``/``ty`` differ from the periodic faces only on wrap faces (frame to frame)
+        and ``dirichlet`` only on frame cells; ``labels`` are the components of their
+        graph (flat). Returns p, shape (ny, nx).
+        """
+        import scipy.linalg as sl
+
+        ny, nx = self.shape
+        fixed = self.fixed.copy()
+        held = np.unique(labels[dirichlet.ravel() > 0])  # components with an inlet/outlet
+        free_frame = self.on_frame & ~fixed & ~np.isin(labels, held)
+        _, first = np.unique(labels[free_frame], return_index=True)
+        fixed[np.flatnonzero(free_frame)[first]] = True  # one pin per floating component
+        frame, s = self.frame, self.scale
+        where = np.full(ny * nx, -1)
+        where[frame] = np.arange(frame.size)
+        off_x, off_y = self._off(tx, ty, fixed)
+        d = self._diagonal(tx, ty, dirichlet).ravel()
+        m = self.factor.frame_update.copy()
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        for a, b, v in ((idx, np.roll(idx, -1, axis=1), off_x), (idx, np.roll(idx, -1, axis=0),
+                                                                 off_y)):
+            a, b, v = a.ravel(), b.ravel(), v.ravel()
+            k = (where[a] >= 0) & (where[b] >= 0) & (a != b) & (v != 0)
+            np.add.at(m, (where[a[k]], where[b[k]]), v[k])
+            np.add.at(m, (where[b[k]], where[a[k]]), v[k])
+        fixed_f = fixed[frame]
+        m[fixed_f, :] = 0.0
+        m[:, fixed_f] = 0.0
+        m[np.arange(frame.size), np.arange(frame.size)] += np.where(
+            fixed_f, 1.0, d[frame] * s[frame] ** 2)
+        try:
+            root = sl.cho_factor(m, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise SolverError("flow factors: the frame's Schur complement is not positive "
+                              "definite (direct solve)") from None
+        b = np.where(fixed, 0.0, rhs.ravel()) * s
+        y, zs = self.factor.forward(b)
+        y_frame = np.where(fixed_f, 0.0, y[frame])  # the interior's share never reaches a pin
+        x = self.factor.backward(zs, sl.cho_solve(root, y_frame, check_finite=False))
+        return (x * s).reshape(ny, nx)
+
+    def pressure(self, direction):
+        """phi along x or y (h = 1 normalisation); 0 without percolation."""
+        ny, nx = self.shape
+        g, dx, dy = self.g, self.dx, self.dy
+        tx, ty = self.tx.copy(), self.ty.copy()
+        dirichlet = np.zeros((ny, nx))
+        if direction == "x":
+            tx[:, -1] = 0.0  # no wrap face: inlet and outlet
+            t_in = g[:, 0] ** 3 * (dy / (0.5 * dx))
+            t_out = g[:, -1] ** 3 * (dy / (0.5 * dx))
+            dirichlet[:, 0] += t_in
+            dirichlet[:, -1] += t_out
+        else:
+            ty[-1, :] = 0.0
+            t_in = g[0, :] ** 3 * (dx / (0.5 * dy))
+            t_out = g[-1, :] ** 3 * (dx / (0.5 * dy))
+            dirichlet[0, :] += t_in
+            dirichlet[-1, :] += t_out
+        flat = _face_components(tx, ty)
+        labels = flat.reshape(ny, nx)
+        first, last = ((labels[:, 0], labels[:, -1]) if direction == "x"
+                       else (labels[0, :], labels[-1, :]))
+        joined = np.intersect1d(first[t_in > 0], last[t_out > 0])
+        if joined.size == 0:
+            return 0.0
+        rhs = np.zeros((ny, nx))
+        if direction == "x":
+            rhs[:, 0] = t_in
+        else:
+            rhs[0, :] = t_in
+        p = self.solve(tx, ty, dirichlet, rhs, flat)
+        active = np.isin(labels, joined)
+        if direction == "x":
+            a_in, a_out, p_in, p_out = active[:, 0], active[:, -1], p[:, 0], p[:, -1]
+            width, length = ny * dy, nx * dx
+        else:
+            a_in, a_out, p_in, p_out = active[0, :], active[-1, :], p[0, :], p[-1, :]
+            width, length = nx * dx, ny * dy
+        q_in = float(np.sum(t_in[a_in] * (1.0 - p_in[a_in])))
+        q_out = float(np.sum(t_out[a_out] * p_out[a_out]))
+        _check_balance(q_in, q_out)
+        return 0.5 * (q_in + q_out) / width * length  # / (h^3 / L) with h = 1
+
+    def shear(self):
+        """2 q / U - 1 (h = 1): the mean shear flow of the periodic problem."""
+        ny, nx = self.shape
+        couette = 0.5 * self.ksx * self.dy  # U G / 2 through the face (j, i+1/2), U = 1
+        if nx == 1:
+            couette = np.zeros_like(couette)
+        rhs = np.roll(couette, 1, axis=1) - couette
+        p = self.solve(self.tx, self.ty, np.zeros((ny, nx)), rhs, self.labels)
+        return _shear_flow(p, self.tx, couette, ny, self.dy)
+
+
+def _face_components(tx, ty):
+    """Component labels (flat) of the cells joined by faces of positive conductance.
+
+    ``tx[j, i]`` joins (j, i) and (j, i+1 mod nx), ``ty[j, i]`` (j, i) and (j+1 mod ny, i);
+    the same partition as :func:`_components` of :func:`_graph`, from a one-way graph
+    (weak connectivity: no transpose to add).
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    ny, nx = tx.shape
+    ex, ey = np.flatnonzero(tx > 0), np.flatnonzero(ty > 0)
+    jx, ix = np.divmod(ex, nx)
+    jy, iy = np.divmod(ey, nx)
+    a = np.concatenate([ex, ey])
+    b = np.concatenate([jx * nx + (ix + 1) % nx, ((jy + 1) % ny) * nx + iy])
+    graph = sp.csr_matrix((np.ones(a.size, dtype=np.int8), (a, b)), shape=(ny * nx,) * 2)
+    return connected_components(graph, directed=True, connection="weak")[1]
+
+
+def _check_balance(q_in, q_out):
+    if not abs(q_in - q_out) <= BALANCE_RTOL * max(abs(q_in), abs(q_out)):
+        raise SolverError(f"flow factors: inlet flow {q_in:.9g} and outlet flow {q_out:.9g} "
+                          f"differ by more than {BALANCE_RTOL:g} (linear solve not converged)")
+
+
+def _shear_flow(p, tx, couette, ny, dy):
+    """2 q / U - 1 from the periodic pressure p (h = 1), with the cross-section check."""
+    flux = tx * (p - np.roll(p, -1, axis=1)) + couette  # through face (j, i+1/2), +x
+    cuts = flux.sum(axis=0)                             # every cross-section, same total
+    scale = max(float(np.abs(cuts).max()), float(np.abs(couette).sum(axis=0).max()))
+    if scale > 0 and float(np.ptp(cuts)) > BALANCE_RTOL * scale:
+        raise SolverError(f"flow factors: the shear flow through the cross-sections varies "
+                          f"by {float(np.ptp(cuts)) / scale:.3g} (> {BALANCE_RTOL:g}; linear "
+                          f"solve not converged)")
+    q = float(cuts.mean()) / (ny * dy)  # mean flow per unit width, in units of U h
+    return 2.0 * q - 1.0
 
 
 def _components(weights):
@@ -291,9 +476,7 @@ def _pressure_x(g, dx, dy, method):
     p = p.reshape(ny, nx)
     q_in = float(np.sum(tin[active[:, 0]] * (1.0 - p[active[:, 0], 0])))
     q_out = float(np.sum(tout[active[:, -1]] * p[active[:, -1], -1]))
-    if not abs(q_in - q_out) <= BALANCE_RTOL * max(abs(q_in), abs(q_out)):
-        raise SolverError(f"flow factors: inlet flow {q_in:.9g} and outlet flow {q_out:.9g} "
-                          f"differ by more than {BALANCE_RTOL:g} (linear solve not converged)")
+    _check_balance(q_in, q_out)
     q = 0.5 * (q_in + q_out) / (ny * dy)  # mean over y of the flow per unit width
     return q * (nx * dx), True  # / (h^3 / Lx) with h = 1
 
@@ -304,7 +487,7 @@ def _normalised(g):
 
 
 def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
-                         method: str = "amg") -> float:
+                         method: str = "direct") -> float:
     """Pressure flow factor phi_x (``direction="x"``) or phi_y of the gap field.
 
     Parameters
@@ -315,7 +498,7 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
         Grid spacing along x (axis 1) and y (axis 0).
     direction : "x" or "y"
         Flow direction; the other one is periodic.
-    method : "amg" (default) or "direct"
+    method : "direct" (default) or "amg"
         Linear solver (see the module docstring).
 
     Returns
@@ -329,13 +512,15 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
     h, gn = _normalised(g)
     if h == 0:
         return 0.0
+    if method == "direct":
+        return _DirectSystem(gn, dx, dy).pressure(direction)
     if direction == "y":
         gn, dx, dy = gn.T, dy, dx
     return _pressure_x(np.ascontiguousarray(gn), dx, dy, method)[0]
 
 
 def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
-                      method: str = "amg") -> float:
+                      method: str = "direct") -> float:
     """Shear flow factor phi_s (smooth face sliding along +x over the stationary surface).
 
     ``sigma`` [mm] is Sq of the solved surface. Returns (2 q / U - h) / sigma [1].
@@ -346,6 +531,8 @@ def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
     h, gn = _normalised(g)
     if h == 0:
         return 0.0
+    if method == "direct":
+        return h * _DirectSystem(gn, dx, dy).shear() / sigma
     ny, nx = gn.shape
     kx, ksx = _face(gn, np.roll(gn, -1, axis=1))   # face (j, i+1/2), periodic
     ky, _ = _face(gn, np.roll(gn, -1, axis=0))
@@ -373,16 +560,7 @@ def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
     free = open_ & ~pinned
     floating = labels[free] == comps[np.argmax(size)] if singular else None
     p[free] = _solve(_laplacian(weights, free), rhs[free], method, floating=floating)
-    p = p.reshape(ny, nx)
-    flux = tx * (p - np.roll(p, -1, axis=1)) + couette  # through face (j, i+1/2), +x
-    cuts = flux.sum(axis=0)                             # every cross-section, same total
-    scale = max(float(np.abs(cuts).max()), float(np.abs(couette).sum(axis=0).max()))
-    if scale > 0 and float(np.ptp(cuts)) > BALANCE_RTOL * scale:
-        raise SolverError(f"flow factors: the shear flow through the cross-sections varies "
-                          f"by {float(np.ptp(cuts)) / scale:.3g} (> {BALANCE_RTOL:g}; linear "
-                          f"solve not converged)")
-    q = float(cuts.mean()) / (ny * dy)  # mean flow per unit width, in units of U h
-    return h * (2.0 * q - 1.0) / sigma
+    return h * _shear_flow(p.reshape(ny, nx), tx, couette, ny, dy) / sigma
 
 
 def percolates(gap, direction: str = "x") -> bool:
@@ -404,7 +582,7 @@ def percolates(gap, direction: str = "x") -> bool:
 
 
 def flow_factors(gap, dx: float, dy: float, sigma: float, *,
-                 method: str = "amg") -> FlowFactors:
+                 method: str = "direct") -> FlowFactors:
     """phi_x, phi_y and phi_s of one gap field (see the module docstring).
 
     Parameters
@@ -415,14 +593,22 @@ def flow_factors(gap, dx: float, dy: float, sigma: float, *,
         Grid spacing.
     sigma : float [mm]
         Sq of the solved surface (composite for two measured surfaces).
-    method : "amg" (default) or "direct"
+    method : "direct" (default) or "amg"
+        Linear solver (see the module docstring); "direct" factorises the interior of
+        the grid once for the three problems.
     """
     g = _check(gap, dx, dy, method)
     if not (math.isfinite(sigma) and sigma > 0):
         raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
-    phi_x = pressure_flow_factor(g, dx, dy, direction="x", method=method)
-    phi_y = pressure_flow_factor(g, dx, dy, direction="y", method=method)
-    phi_s = shear_flow_factor(g, dx, dy, sigma, method=method)
+    h, gn = _normalised(g)
+    if method == "direct" and h > 0:
+        system = _DirectSystem(gn, dx, dy)  # one interior factorisation for the three
+        phi_x, phi_y = system.pressure("x"), system.pressure("y")
+        phi_s = h * system.shear() / sigma
+    else:
+        phi_x = pressure_flow_factor(g, dx, dy, direction="x", method=method)
+        phi_y = pressure_flow_factor(g, dx, dy, direction="y", method=method)
+        phi_s = shear_flow_factor(g, dx, dy, sigma, method=method)
     return FlowFactors(phi_x=phi_x, phi_y=phi_y, phi_s=phi_s, mean_gap=float(np.mean(g)),
                        sigma=float(sigma), contact_fraction=float(np.mean(g == 0)),
                        percolates_x=phi_x > 0, percolates_y=phi_y > 0, method=method)
