@@ -4,9 +4,10 @@ On sample_data/liner.h5 (702 x 702, 0.8 mm, Sq 0.45 um), steel on steel, flat co
 free boundary, --form plane:
 
 1. one step at 20 MPa solved by the areal solver, then the flow factors of its solved gap
-   (phi_x, phi_y and phi_s: three sparse solves) with method="amg" (pyamg smoothed
-   aggregation + CG, the default), and with --direct also method="direct" (SuperLU; its
-   fill on this gap makes it minutes and GBs: see roughcli/lubrication/flow.py);
+   (phi_x, phi_y and phi_s) with method="direct" (the default: one nested-dissection
+   Cholesky of the grid's interior for the three problems, see
+   roughcli/lubrication/nested.py), and with --amg also method="amg" (pyamg Ruge-Stueben
+   AMG + CG, three solves) and the largest relative difference of the two;
 2. ``run_areal_sweep`` over 12 mean pressures 1-200 MPa (log-spaced) with flow.factors on,
    wall and CPU seconds of the whole sweep; also without flow factors, for the difference.
 
@@ -18,9 +19,9 @@ Run from the repository root (PYTHONPATH=. puts this checkout's roughcli first):
 
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py
     PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --no-sweep   # step only
-    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --direct     # + SuperLU
-    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --direct --crop 350 --no-sweep
-        # both methods on the first 350 x 350 nodes of the step's solved gap
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --amg        # + AMG-CG
+    PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --amg --crop 350 --no-sweep
+        # both methods on the first 350 x 350 cells of the 702 x 702 step's solved gap
 """
 
 from __future__ import annotations
@@ -55,9 +56,10 @@ def _timed(fn, *args, **kwargs):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-sweep", action="store_true", help="only the one-step timing")
-    ap.add_argument("--direct", action="store_true", help="also time method='direct'")
+    ap.add_argument("--amg", action="store_true", help="also time method='amg'")
     ap.add_argument("--crop", type=int, default=None,
-                    help="flow factors of the first N x N nodes of the solved gap only")
+                    help="time the flow factors on the first N x N cells of the solved gap "
+                         "(the contact is still solved on the whole 702 x 702 map)")
     args = ap.parse_args()
     from roughcli.contact.areal import ArealOperator
     from roughcli.runs.areal import prepare_areal
@@ -71,17 +73,25 @@ def main():
     sol, w, c = _timed(solve_areal, op, prep.gap, force=20.0 * op.area)
     g = solved_gap(sol.final_gap, sol.contact)
     sigma = surface_sigma(prep.heights)
-    if args.crop:
-        g = g[:args.crop, :args.crop]
-        print(f"flow factors of the first {g.shape[0]} x {g.shape[1]} nodes", flush=True)
     print(f"liner {hm.ny} x {hm.nx}, 20 MPa: contact {sol.contact.mean():.4f}, "
           f"h/sigma {g.mean() / sigma:.3f}; contact solve wall {w:.2f} s, cpu {c:.2f} s, "
           f"peak RSS {_rss_mib():.0f} MiB", flush=True)
-    for method in ("amg", "direct") if args.direct else ("amg",):
+    if args.crop:
+        g = g[:args.crop, :args.crop]
+        print(f"flow factors below: on the first {g.shape[0]} x {g.shape[1]} cells of that "
+              f"solved gap (contact {np.mean(g == 0):.4f}, h/sigma {g.mean() / sigma:.3f} "
+              f"with the whole map's sigma)", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
+    values = {}
+    for method in ("direct", "amg") if args.amg else ("direct",):
         ff, w, c = _timed(flow_factors, g, hm.dx, hm.dy, sigma, method=method)
+        values[method] = np.array([ff.phi_x, ff.phi_y, ff.phi_s])
         print(f"flow factors, one step, {method:6s}: wall {w:6.2f} s, cpu {c:6.2f} s "
-              f"(phi_x {ff.phi_x:.6f}, phi_y {ff.phi_y:.6f}, phi_s {ff.phi_s:.6f}); "
+              f"(phi_x {ff.phi_x:.9f}, phi_y {ff.phi_y:.9f}, phi_s {ff.phi_s:.9f}); "
               f"peak RSS {_rss_mib():.0f} MiB", flush=True)
+    if len(values) == 2:
+        rel = np.abs(values["direct"] - values["amg"]) / np.abs(values["amg"])
+        print(f"largest relative difference direct - amg: {rel.max():.2e}", flush=True)
     if args.no_sweep:
         return
     pressures = np.geomspace(1.0, 200.0, 12)
@@ -90,8 +100,8 @@ def main():
                           mean_pressures=pressures)
         extra = (f"; percolation step {int(ds['percolation_step'])}" if flow else "")
         print(f"12-step areal sweep 1-200 MPa, flow factors {'on ' if flow else 'off'}: "
-              f"wall {w:6.1f} s, cpu {c:6.1f} s; peak RSS {_rss_mib():.0f} MiB{extra}",
-              flush=True)
+              f"wall {w:6.1f} s, cpu {c:6.1f} s; peak RSS {_rss_mib():.0f} MiB{extra}; "
+              f"load average {os.getloadavg()[0]:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -304,3 +304,48 @@ def test_flow_figure_refuses_a_file_without_flow_factors():
     with pytest.raises(InputFormatError, match="no flow factors in this file: run sweep "
                                                "--areal with --flow-factors"):
         flow_factor_figure(xr.Dataset({"force": ("step", [1.0])}))
+
+
+def test_a_failed_flow_solve_costs_only_its_step(tmp_path, monkeypatch):
+    """A SolverError of one step's flow solve: that step NaN with flow_status 1, its
+    message and a warning naming the step and load; every other step as in an unbroken run."""
+    import roughcli.results.flow as results_flow
+    from conftest import rough_map_um, write_h5
+    from roughcli.config import build_config
+    from roughcli.errors import SolverError
+    from roughcli.results.flow import FlowFactorWarning
+    from roughcli.runs.areal_sweep import run_areal_sweep
+
+    src = write_h5(tmp_path / "m.h5", {"heights": rough_map_um(32, 32, seed=3)})
+    cfg = build_config(None, flow__factors=True, loading__boundary="periodic")
+    pressures = [10.0, 100.0, 1000.0]
+    names = ("flow_factor_x", "flow_factor_y", "shear_flow_factor", "flow_h_over_sigma")
+    whole = run_areal_sweep(src, cfg, mean_pressures=pressures)
+    assert np.all(whole["flow_status"].values == 0)
+    assert list(whole["flow_status_message"].values) == ["", "", ""]
+
+    real, calls = results_flow.flow_factors, []
+
+    def failing_at_step_1(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise SolverError("flow factors: injected failure")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(results_flow, "flow_factors", failing_at_step_1)
+    with pytest.warns(FlowFactorWarning) as caught:
+        broken = run_areal_sweep(src, cfg, mean_pressures=pressures)
+    assert len(calls) == 3  # the sweep went on after the failure
+    assert [str(w.message) for w in caught] == [
+        "step 1 (mean pressure 100 MPa): no flow factors, NaN recorded: flow factors: "
+        "injected failure"]
+    assert list(broken["flow_status"].values) == [0, 1, 0]
+    assert list(broken["flow_status_message"].values) == [
+        "", "flow factors: injected failure", ""]
+    assert broken["flow_status"].attrs["flag_meanings"] == (
+        "ok flow_solve_failed contact_solve_failed")
+    for name in names:
+        assert np.isnan(broken[name].values[1])
+        np.testing.assert_array_equal(broken[name].values[[0, 2]], whole[name].values[[0, 2]])
+    # the contact solve itself is untouched
+    np.testing.assert_array_equal(broken["mean_gap"].values, whole["mean_gap"].values)

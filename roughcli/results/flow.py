@@ -5,25 +5,34 @@
 sweep's dataset on ``step``, with the percolation point and the boundary conditions, the
 shear convention and the discretisation as attributes. ``percolation_step`` is -1 when
 no step stops the flow (the threshold then lies beyond the last step).
+
+A flow solve that fails (:class:`~roughcli.errors.SolverError`) costs only its own step:
+NaN flow factors, ``flow_status`` 1 with the solver's message in ``flow_status_message``,
+and a :class:`FlowFactorWarning` naming the step and its load; a step whose contact solve
+failed has ``flow_status`` 2 and NaN too. The other steps are unaffected.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
+from roughcli.errors import SolverError
 from roughcli.lubrication.flow import (
     FLOW_BOUNDARY_CONDITIONS,
     FLOW_DISCRETISATION,
+    FLOW_SOLVER,
     SHEAR_CONVENTION,
     flow_factors,
     percolation_point,
     solved_gap,
 )
 
-__all__ = ["FLOW_ATTRS", "FLOW_STEP_FIELDS", "step_flow_factors", "with_flow_factors",
-           "surface_sigma", "has_flow_factors", "percolation_text"]
+__all__ = ["FLOW_ATTRS", "FLOW_STEP_FIELDS", "FLOW_STATUS", "FlowFactorWarning",
+           "step_flow_factors", "with_flow_factors", "surface_sigma", "has_flow_factors",
+           "percolation_text"]
 
 #: name -> (units, long_name)
 FLOW_ATTRS = {
@@ -40,8 +49,17 @@ FLOW_ATTRS = {
                               "inlet to outlet); -1: the flow never stops"),
     "percolation_contact_fraction": ("1", "contact fraction at percolation_step (NaN: the "
                                           "flow never stops)"),
+    "flow_status": ("", "flow-factor status of the step (flag_meanings; not 0: the flow "
+                        "factors of the step are NaN)"),
+    "flow_status_message": ("", "why the step has no flow factors (empty when it has)"),
 }
 FLOW_STEP_FIELDS = ("flow_factor_x", "flow_factor_y", "shear_flow_factor", "flow_h_over_sigma")
+#: flow_status code -> meaning
+FLOW_STATUS = {0: "ok", 1: "flow solve failed", 2: "contact solve failed"}
+
+
+class FlowFactorWarning(UserWarning):
+    """A step of an areal sweep has no flow factors (its flow solve failed)."""
 
 
 def surface_sigma(heights) -> float:
@@ -50,14 +68,29 @@ def surface_sigma(heights) -> float:
     return float(np.sqrt(np.mean((z - z.mean()) ** 2)))
 
 
-def step_flow_factors(solution, dx: float, dy: float, sigma: float) -> dict:
-    """The :data:`FLOW_STEP_FIELDS` of one solved step; NaN when the step failed."""
+def step_flow_factors(solution, dx: float, dy: float, sigma: float, *, step: int = 0,
+                      load: str = "") -> dict:
+    """The :data:`FLOW_STEP_FIELDS`, ``flow_status`` and ``flow_status_message`` of a step.
+
+    NaN flow factors when the contact solve failed (status 2) or the flow solve raised
+    :class:`~roughcli.errors.SolverError` (status 1, with a :class:`FlowFactorWarning`
+    naming ``step`` and ``load``, e.g. "mean pressure 20 MPa").
+    """
     if not solution.success:
-        return dict.fromkeys(FLOW_STEP_FIELDS, math.nan)
+        return dict.fromkeys(FLOW_STEP_FIELDS, math.nan) | {
+            "flow_status": 2, "flow_status_message": "contact solve failed"}
     g = solved_gap(solution.final_gap, solution.contact)
-    ff = flow_factors(g, dx, dy, sigma)
+    try:
+        ff = flow_factors(g, dx, dy, sigma)
+    except SolverError as exc:
+        where = f"step {step}" + (f" ({load})" if load else "")
+        warnings.warn(f"{where}: no flow factors, NaN recorded: {exc}", FlowFactorWarning,
+                      stacklevel=2)
+        return dict.fromkeys(FLOW_STEP_FIELDS, math.nan) | {
+            "flow_status": 1, "flow_status_message": str(exc)}
     return {"flow_factor_x": ff.phi_x, "flow_factor_y": ff.phi_y,
-            "shear_flow_factor": ff.phi_s, "flow_h_over_sigma": ff.mean_gap / sigma}
+            "shear_flow_factor": ff.phi_s, "flow_h_over_sigma": ff.mean_gap / sigma,
+            "flow_status": 0, "flow_status_message": ""}
 
 
 def with_flow_factors(ds, records: list[dict], sigma: float):
@@ -66,6 +99,18 @@ def with_flow_factors(ds, records: list[dict], sigma: float):
     for name in FLOW_STEP_FIELDS:
         out[name] = ("step", np.array([r[name] for r in records], dtype=float),
                      _attrs(name))
+    status_attrs = _attrs("flow_status")
+    del status_attrs["units"]
+    status_attrs["flag_values"] = np.array(sorted(FLOW_STATUS), dtype=np.int32)
+    status_attrs["flag_meanings"] = " ".join(FLOW_STATUS[c].replace(" ", "_")
+                                             for c in sorted(FLOW_STATUS))
+    out["flow_status"] = ("step", np.array([r["flow_status"] for r in records],
+                                           dtype=np.int32), status_attrs)
+    message_attrs = _attrs("flow_status_message")
+    del message_attrs["units"]
+    out["flow_status_message"] = ("step", np.array([r["flow_status_message"]
+                                                    for r in records], dtype=object),
+                                  message_attrs)
     out["flow_sigma"] = ((), float(sigma), _attrs("flow_sigma"))
     k = percolation_point(out["flow_factor_x"].values, out["flow_factor_y"].values)
     out["percolation_step"] = ((), np.int64(k), _attrs("percolation_step"))
@@ -76,9 +121,7 @@ def with_flow_factors(ds, records: list[dict], sigma: float):
         flow_factor_boundary_conditions=FLOW_BOUNDARY_CONDITIONS,
         flow_factor_shear_convention=SHEAR_CONVENTION,
         flow_factor_discretisation=FLOW_DISCRETISATION,
-        flow_factor_solver="conjugate gradients (rtol 1e-9) preconditioned by pyamg smoothed "
-                           "aggregation; flows through inlet and outlet (phi_s: every "
-                           "cross-section) agree to 1e-6",
+        flow_factor_solver=FLOW_SOLVER,
     )
     return out
 

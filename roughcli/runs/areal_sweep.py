@@ -193,7 +193,10 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
             start = None  # after a failed step the next starts cold
             sets.append(None)
         if cfg.get("flow.factors"):
-            flows.append(step_flow_factors(solution, hm.dx, hm.dy, sigma))
+            flows.append(step_flow_factors(
+                solution, hm.dx, hm.dy, sigma, step=j,
+                load=(f"mean pressure {float(value):.4g} MPa" if control == "load"
+                      else f"g0 {float(value):.4g} mm")))
         records.append(record)
         if on_step_done:
             on_step_done(j + 1, steps.size, record)
