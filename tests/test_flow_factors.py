@@ -309,8 +309,9 @@ def test_flow_figure_refuses_a_file_without_flow_factors():
 def test_a_failed_flow_solve_costs_only_its_step(tmp_path, monkeypatch):
     """A SolverError of one step's flow solve: that step NaN with flow_status 1, its
     message and a warning naming the step and load; every other step as in an unbroken run."""
-    import roughcli.results.flow as results_flow
     from conftest import rough_map_um, write_h5
+
+    import roughcli.results.flow as results_flow
     from roughcli.config import build_config
     from roughcli.errors import SolverError
     from roughcli.results.flow import FlowFactorWarning
