@@ -286,6 +286,36 @@ def test_cli_areal_sweep_with_flow_factors(tmp_path, monkeypatch):
     res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc")])
     assert res.exit_code == 0, stderr_of(res)
     assert expected in " ".join(stderr_of(res).split())
+    # the flow factors and the percolation point in summary -f csv and -f json
+    import csv
+    import io
+    import json
+
+    with xr.open_dataset(tmp_path / "m.sweep.nc") as ds:
+        want = {n: ds[n].values for n in ("flow_h_over_sigma", "flow_factor_x",
+                                          "flow_factor_y", "shear_flow_factor", "mean_gap")}
+        sigma = float(ds["flow_sigma"])
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc"), "-f", "csv"])
+    assert res.exit_code == 0, stderr_of(res)
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc"), "-f", "json"])
+    assert res.exit_code == 0, stderr_of(res)
+    payload = json.loads(res.stdout)
+    assert len(rows) == len(payload["steps"]) == 6
+    for name in ("flow_h_over_sigma", "flow_factor_x", "flow_factor_y", "shear_flow_factor"):
+        assert payload["units"][name] == "1"
+        np.testing.assert_allclose([float(r[name]) for r in rows], want[name], rtol=1e-12)
+        np.testing.assert_allclose([r[name] for r in payload["steps"]], want[name],
+                                   rtol=1e-12)
+    # h/sigma is the mean solved gap over Sq; phi_x > 1 > phi_y on the ridged map
+    np.testing.assert_allclose([float(r["flow_h_over_sigma"]) for r in rows],
+                               want["mean_gap"] / sigma, rtol=1e-9)
+    assert float(rows[0]["flow_factor_x"]) > 1 > float(rows[0]["flow_factor_y"]) > 0
+    assert {int(r["percolation_step"]) for r in rows} == {k}
+    assert {r["percolation_step"] for r in payload["steps"]} == {k}
+    assert float(rows[0]["percolation_contact_fraction"]) == pytest.approx(
+        float(rows[k]["contact_fraction"]), rel=1e-12)
+    assert [int(r["flow_status"]) for r in rows] == [0] * 6
     res = runner.invoke(app, ["plot", str(tmp_path / "m.sweep.nc")])
     assert res.exit_code == 0, stderr_of(res)
     assert (tmp_path / "m.sweep.png").stat().st_size > 0

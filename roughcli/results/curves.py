@@ -337,7 +337,12 @@ CURVE_COLUMNS = ("y", "row", "step", "load", "approach", "force", "g0", "contact
 AREAL_CURVE_COLUMNS = ("step", "target_mean_pressure", "approach", "force", "mean_pressure",
                        "g0", "contact_fraction", "mean_gap", "max_pressure", "stiffness",
                        "stiffness_fd_check", "plastic_fraction", "status", "status_message",
-                       "rms_slope", "kappa", "kappa_points")
+                       "rms_slope", "kappa", "kappa_points",
+                       # --flow-factors (roughcli.results.flow.FLOW_ATTRS): per step, and the
+                       # sweep's percolation point on every row as kappa
+                       "flow_h_over_sigma", "flow_factor_x", "flow_factor_y",
+                       "shear_flow_factor", "flow_status", "flow_status_message",
+                       "percolation_step", "percolation_contact_fraction")
 
 
 def curve_rows(ds) -> list[dict]:
@@ -409,8 +414,12 @@ def curves_to_json(rows: list[dict], parameters: dict | None = None) -> str:
     areal = "target_mean_pressure" in present or "mean_pressure" in present
     columns, table = ((AREAL_CURVE_COLUMNS, AREAL_SWEEP_ATTRS) if areal
                       else (CURVE_COLUMNS, SWEEP_ATTRS))
+    if areal:
+        from roughcli.results.flow import FLOW_ATTRS
+
+        table = table | FLOW_ATTRS
     units = {c: table[c][0] for c in columns  # text columns (file, message): no unit
-             if c in present and c != "status_message"}
+             if c in present and c not in ("status_message", "flow_status_message")}
     payload = {"units": units, "steps": rows}
     if parameters is not None:
         payload["parameters"] = parameters
