@@ -25,30 +25,56 @@ phi_x = <g^3> / h^3 holds for any face mean.
 
 Contact nodes (g = 0) carry no flow: every face touching one has zero conductance.
 Connected components of open cells (4-neighbours, through the periodic edges) are found
-with :func:`scipy.sparse.csgraph.connected_components`; in the pressure problem only the
-components joined to both inlet and outlet are solved (the others carry no flow and would
-make the matrix singular), and none at all means no percolation: phi = 0. In the periodic
-shear problem every component floats, so one node of each is pinned at p = 0 (with
-``method="amg"`` all but the largest, which CG solves singular and consistent).
+with :func:`scipy.sparse.csgraph.connected_components`; only the components joined to both
+inlet and outlet carry pressure-driven flow, and none at all means no percolation:
+phi = 0. A component that no inlet or outlet condition holds floats (the periodic shear
+problem: all of them), so one cell of each is pinned at p = 0 (``method="amg"`` leaves the
+pressure problems' islands out of the matrix and, in the shear problem, solves the
+largest component singular and consistent with CG).
 
-Linear solver. The reduced matrices are symmetric positive definite graph Laplacians;
-``method="amg"`` (default) is conjugate gradients to rtol 1e-10 (the balance check below
-needs it where the flow is small, near percolation) preconditioned by one V-cycle of pyamg's classical
-Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep before and
-one backward after, so the cycle is symmetric; after a symmetric Jacobi scaling; the
-pressure solves start from the linear profile), ``method="direct"`` scipy's sparse LU
-(SuperLU, minimum-degree ordering of A' + A, no pivoting: SPD). Measured on the liner
-sample's solved gap at 20 MPa, CPU seconds of the three factors, one BLAS thread, this
-shared 2-core machine: 702 x 702, 46.2 s with the earlier smoothed-aggregation set-up
-(symmetric block Gauss-Seidel, 90-120 CG iterations) and 14.6 s with this one (90-96
-iterations a pressure solve, the V-cycle's memory-bound sweeps are nearly all of it;
-W- and F-cycles, strength 0.05/0.25/0.5 and smoothed aggregation with the same smoother
-were not faster); the first 350 x 350 nodes (benchmarks/bench_flow.py --direct --crop 350
---no-sweep) took 6.2 s with the earlier AMG-CG and 152.9 s (1.1 GB) with SuperLU, the
-same values to 6 digits: the direct fill grows far faster than the grid, so AMG is the
-default. On synthetic gaps SuperLU can win (702 x 702, 17 % contact: 4.4 s per pressure
-solve with COLAMD against 7.3 s for the earlier AMG-CG), hence the choice stays open. After each
-solve a check independent of the solver compares the flow through the inlet and the
+Linear solver. The matrices are symmetric positive definite graph Laplacians.
+``method="direct"`` (default) is a sparse Cholesky factorisation by geometric nested
+dissection with dense fronts (:mod:`roughcli.lubrication.nested`): the three problems
+differ only on the grid's edge rows and columns (wrap faces, inlet/outlet conditions,
+pins), so the interior is factorised once and each problem adds only the dense Cholesky
+of its frame's Schur complement (2 (nx + ny) unknowns) and two triangular sweeps.
+``method="amg"`` is conjugate gradients to rtol 1e-10 (the balance check below needs it
+where the flow is small, near percolation) preconditioned by one V-cycle of pyamg's
+classical Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep
+before and one backward after, so the cycle is symmetric; after a symmetric Jacobi
+scaling; the pressure solves start from the linear profile), three solves; it stays as
+the independent cross-check (tests/test_flow_factors.py runs the exact limits with both).
+
+Measured on the liner sample's solved gap at 20 MPa (702 x 702, 0.49 M unknowns a
+problem), CPU seconds of the three factors, one BLAS thread, this shared 2-core machine
+(``PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --amg --superlu --no-sweep``,
+load average 7.2; wall time follows the load):
+
+=====================================================  ===========  =================
+solver                                                 CPU [s]      note
+=====================================================  ===========  =================
+direct: nested dissection, dense fronts (default)      4.6          peak RSS 825 MiB
+amg: Ruge-Stueben V-cycle + CG, 90-100 iterations      14.2         values to 5e-9
+SuperLU, geometric nested-dissection order, NATURAL    4.3 x 3      phi_x only: one
+                                                                    factorisation,
+                                                                    nnz(L+U) 51 M
+SuperLU, its minimum-degree / COLAMD orderings         152.9        on 350 x 350 only
+cholespy 2.2 (CHOLMOD, its bundled reference BLAS)     8.5 x 3      one factorisation
+=====================================================  ===========  =================
+
+The direct method's values equal AMG-CG's to 5e-9 (the CG tolerance) at 1, 20 and 200
+MPa; the balance check passes to round-off. SuperLU on a nested-dissection order is
+three times the factorisations (the three matrices differ) and its LU fills twice a
+Cholesky; with SuperLU's own orderings the fill exploded (earlier measurement, the first
+350 x 350 cells). cholespy (PyPI wheel, CHOLMOD) was timed once from a scratch install,
+not a dependency: slower than SuperLU here. scikit-sparse has no wheel (it needs a system
+SuiteSparse), so it was not an option. Earlier AMG set-ups (smoothed aggregation with
+symmetric block Gauss-Seidel: 46.2 s; W- and F-cycles, other strength thresholds) were
+slower than the Ruge-Stueben one above. Near percolation the direct solve is also the
+more robust: on a 72 x 72 truncated random field at 52 % contact (phi_x 2.5e-4) AMG-CG
+fails the balance check (inlet and outlet flows 1e-4 apart) where the direct one passes.
+
+After each solve a check independent of the solver compares the flow through the inlet and the
 outlet (pressure problems) or through every cross-section (shear problem) and raises
 :class:`~roughcli.errors.SolverError` if they differ by more than ``BALANCE_RTOL``.
 Nothing here prints.

@@ -184,10 +184,16 @@ class GridFactor:
         for g in self.groups:
             for ch, cw, _, _ in _template(*g.shape).children:
                 pending[(ch, cw)] = pending.get((ch, cw), 0) + 1
+        # one scratch buffer for every group's fronts: fresh arrays of up to 100 MB per
+        # group cost more in page faults (system time) than the products on them
+        sizes = [g.sep_ids.shape[0] * (g.sep_ids.shape[1] + g.ring_ids.shape[1]) ** 2
+                 for g in self.groups]
+        scratch = np.empty(max(sizes, default=0))
         for g in self.groups:
             t = _template(*g.shape)
             n_boxes, s, r = g.sep_ids.shape[0], t.sep.shape[0], t.ring.shape[0]
-            front = np.zeros((n_boxes, s + r, s + r))
+            front = scratch[:n_boxes * (s + r) ** 2].reshape(n_boxes, s + r, s + r)
+            front.fill(0.0)
             rows = np.arange(s)
             front[:, rows, rows] = diag.ravel()[g.sep_ids]
             if t.pair_a.size:
@@ -256,4 +262,6 @@ def _eliminate(front, s):
                           "not positive definite (matrix not SPD)") from None
     linv = np.linalg.inv(chol)
     y = linv @ front[:, :s, s:]
-    return linv, y, front[:, s:, s:] - np.swapaxes(y, 1, 2) @ y
+    update = np.swapaxes(y, 1, 2) @ y
+    np.subtract(front[:, s:, s:], update, out=update)
+    return linv, y, update
