@@ -322,6 +322,16 @@ class _DirectSystem:
         self.scale = 1.0 / np.sqrt(np.where(fixed | (d.ravel() <= 0), 1.0, d.ravel()))
         off_x, off_y = self._off(self.tx, self.ty, fixed)
         self.factor = GridFactor(np.ones((ny, nx)), off_x, off_y)
+        # the faces with both cells on the frame (wrap faces among them): the only
+        # couplings each problem assembles itself, as (face, cell a, cell b) per direction
+        where = np.full(ny * nx, -1)
+        where[self.frame] = np.arange(self.frame.size)
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        self._frame_faces = []
+        for b in (np.roll(idx, -1, axis=1).ravel(), np.roll(idx, -1, axis=0).ravel()):
+            a = idx.ravel()
+            k = np.flatnonzero((where[a] >= 0) & (where[b] >= 0) & (a != b))
+            self._frame_faces.append((k, a[k], b[k], where[a[k]], where[b[k]]))
 
     @staticmethod
     def _diagonal(tx, ty, dirichlet):
@@ -350,18 +360,12 @@ class _DirectSystem:
         _, first = np.unique(labels[free_frame], return_index=True)
         fixed[np.flatnonzero(free_frame)[first]] = True  # one pin per floating component
         frame, s = self.frame, self.scale
-        where = np.full(ny * nx, -1)
-        where[frame] = np.arange(frame.size)
-        off_x, off_y = self._off(tx, ty, fixed)
         d = self._diagonal(tx, ty, dirichlet).ravel()
         m = self.factor.frame_update.copy()
-        idx = np.arange(ny * nx).reshape(ny, nx)
-        for a, b, v in ((idx, np.roll(idx, -1, axis=1), off_x), (idx, np.roll(idx, -1, axis=0),
-                                                                 off_y)):
-            a, b, v = a.ravel(), b.ravel(), v.ravel()
-            k = (where[a] >= 0) & (where[b] >= 0) & (a != b) & (v != 0)
-            np.add.at(m, (where[a[k]], where[b[k]]), v[k])
-            np.add.at(m, (where[b[k]], where[a[k]]), v[k])
+        for w, (k, a, b, fa, fb) in zip((tx.ravel(), ty.ravel()), self._frame_faces):
+            v = np.where(fixed[a] | fixed[b], 0.0, -w[k] * s[a] * s[b])
+            np.add.at(m, (fa, fb), v)  # two faces may join the same cells (nx or ny = 2)
+            np.add.at(m, (fb, fa), v)
         fixed_f = fixed[frame]
         m[fixed_f, :] = 0.0
         m[:, fixed_f] = 0.0
