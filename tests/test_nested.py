@@ -57,9 +57,10 @@ def test_grid_factor_solves_like_sparse_lu(shape):
         ny * nx if min(ny, nx) < 3 else 2 * (nx + ny) - 4)
     # the frame's Schur complement: the interior's share plus the frame's own entries
     root = factor.frame_update + full[frame][:, frame].toarray()
-    b = np.random.default_rng(1).standard_normal(ny * nx)
+    b = np.random.default_rng(1).standard_normal((ny * nx, 2))
     y, parts = factor.forward(b)
     x = factor.backward(parts, sl.cho_solve(sl.cho_factor(root, lower=True), y[frame]))
+    assert x.shape == (ny * nx, 2)
     expected = spsolve(full.tocsc(), b)
     np.testing.assert_allclose(x, expected, rtol=0, atol=1e-11 * np.abs(expected).max())
 

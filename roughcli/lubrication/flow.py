@@ -344,12 +344,13 @@ class _DirectSystem:
         off_y = np.where(f | np.roll(f, -1, axis=0), 0.0, -ty * s * np.roll(s, -1, axis=0))
         return off_x, off_y
 
-    def solve(self, tx, ty, dirichlet, rhs, labels):
-        """p of (L(tx, ty) + diag(dirichlet)) p = rhs with floating components pinned.
+    def setup(self, tx, ty, dirichlet, rhs, labels):
+        """The problem (L(tx, ty) + diag(dirichlet)) p = rhs, floating components pinned.
 
         ``tx``/``ty`` differ from the periodic faces only on wrap faces (frame to frame)
         and ``dirichlet`` only on frame cells; ``labels`` are the components of their
-        graph (flat). Returns p, shape (ny, nx).
+        graph (flat). Returns (the frame's Cholesky factor, the scaled right-hand side,
+        the frame's fixed cells) for :meth:`solve_all`.
         """
         import scipy.linalg as sl
 
@@ -376,14 +377,30 @@ class _DirectSystem:
         except np.linalg.LinAlgError:
             raise SolverError("flow factors: the frame's Schur complement is not positive "
                               "definite (direct solve)") from None
-        b = np.where(fixed, 0.0, rhs.ravel()) * s
-        y, zs = self.factor.forward(b)
-        y_frame = np.where(fixed_f, 0.0, y[frame])  # the interior's share never reaches a pin
-        x = self.factor.backward(zs, sl.cho_solve(root, y_frame, check_finite=False))
-        return (x * s).reshape(ny, nx)
+        return root, np.where(fixed, 0.0, rhs.ravel()) * s, fixed_f
+
+    def solve_all(self, problems):
+        """p (ny, nx) of each :meth:`setup` problem: one pass through the interior's factors
+        for all right-hand sides together (they share it), one frame solve each."""
+        import scipy.linalg as sl
+
+        ny, nx = self.shape
+        y, zs = self.factor.forward(np.stack([b for _, b, _ in problems], axis=1))
+        x_frame = np.stack([
+            sl.cho_solve(root, np.where(fixed_f, 0.0, y[self.frame, k]),  # pins stay 0
+                         check_finite=False)
+            for k, (root, _, fixed_f) in enumerate(problems)], axis=1)
+        x = self.factor.backward(zs, x_frame) * self.scale[:, None]
+        return [x[:, k].reshape(ny, nx) for k in range(len(problems))]
 
     def pressure(self, direction):
         """phi along x or y (h = 1 normalisation); 0 without percolation."""
+        problem = self.pressure_problem(direction)
+        return problem if isinstance(problem, float) else problem[1](
+            self.solve_all([problem[0]])[0])
+
+    def pressure_problem(self, direction):
+        """0.0 without percolation, else (the :meth:`setup` problem, p -> phi)."""
         ny, nx = self.shape
         g, dx, dy = self.g, self.dx, self.dy
         tx, ty = self.tx.copy(), self.ty.copy()
@@ -412,28 +429,44 @@ class _DirectSystem:
             rhs[:, 0] = t_in
         else:
             rhs[0, :] = t_in
-        p = self.solve(tx, ty, dirichlet, rhs, flat)
         active = np.isin(labels, joined)
-        if direction == "x":
-            a_in, a_out, p_in, p_out = active[:, 0], active[:, -1], p[:, 0], p[:, -1]
-            width, length = ny * dy, nx * dx
-        else:
-            a_in, a_out, p_in, p_out = active[0, :], active[-1, :], p[0, :], p[-1, :]
-            width, length = nx * dx, ny * dy
-        q_in = float(np.sum(t_in[a_in] * (1.0 - p_in[a_in])))
-        q_out = float(np.sum(t_out[a_out] * p_out[a_out]))
-        _check_balance(q_in, q_out)
-        return 0.5 * (q_in + q_out) / width * length  # / (h^3 / L) with h = 1
+
+        def phi(p):
+            if direction == "x":
+                a_in, a_out, p_in, p_out = active[:, 0], active[:, -1], p[:, 0], p[:, -1]
+                width, length = ny * dy, nx * dx
+            else:
+                a_in, a_out, p_in, p_out = active[0, :], active[-1, :], p[0, :], p[-1, :]
+                width, length = nx * dx, ny * dy
+            q_in = float(np.sum(t_in[a_in] * (1.0 - p_in[a_in])))
+            q_out = float(np.sum(t_out[a_out] * p_out[a_out]))
+            _check_balance(q_in, q_out)
+            return 0.5 * (q_in + q_out) / width * length  # / (h^3 / L) with h = 1
+
+        return self.setup(tx, ty, dirichlet, rhs, flat), phi
 
     def shear(self):
         """2 q / U - 1 (h = 1): the mean shear flow of the periodic problem."""
+        problem, flow = self.shear_problem()
+        return flow(self.solve_all([problem])[0])
+
+    def shear_problem(self):
+        """(the :meth:`setup` problem, p -> 2 q / U - 1)."""
         ny, nx = self.shape
         couette = 0.5 * self.ksx * self.dy  # U G / 2 through the face (j, i+1/2), U = 1
         if nx == 1:
             couette = np.zeros_like(couette)
         rhs = np.roll(couette, 1, axis=1) - couette
-        p = self.solve(self.tx, self.ty, np.zeros((ny, nx)), rhs, self.labels)
-        return _shear_flow(p, self.tx, couette, ny, self.dy)
+        problem = self.setup(self.tx, self.ty, np.zeros((ny, nx)), rhs, self.labels)
+        return problem, lambda p: _shear_flow(p, self.tx, couette, ny, self.dy)
+
+    def all_three(self):
+        """(phi_x, phi_y, 2 q / U - 1): the three problems through one pass."""
+        problems = [self.pressure_problem("x"), self.pressure_problem("y"),
+                    self.shear_problem()]
+        solve = [p for p in problems if not isinstance(p, float)]
+        pressures = iter(self.solve_all([p[0] for p in solve]))
+        return tuple(p if isinstance(p, float) else p[1](next(pressures)) for p in problems)
 
 
 def _face_components(tx, ty):
@@ -632,9 +665,9 @@ def flow_factors(gap, dx: float, dy: float, sigma: float, *,
         raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
     h, gn = _normalised(g)
     if method == "direct" and h > 0:
-        system = _DirectSystem(gn, dx, dy)  # one interior factorisation for the three
-        phi_x, phi_y = system.pressure("x"), system.pressure("y")
-        phi_s = h * system.shear() / sigma
+        # one interior factorisation and one pass through it for the three problems
+        phi_x, phi_y, shear = _DirectSystem(gn, dx, dy).all_three()
+        phi_s = h * shear / sigma
     else:
         phi_x = pressure_flow_factor(g, dx, dy, direction="x", method=method)
         phi_y = pressure_flow_factor(g, dx, dy, direction="y", method=method)

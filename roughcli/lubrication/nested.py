@@ -224,26 +224,26 @@ class GridFactor:
             self.frame_update[m[:, None], m[None, :]] = updates[top][0]
 
     def forward(self, b):
-        """Eliminate the interior from the scaled right-hand side ``b`` (flat, copied).
+        """Eliminate the interior from the scaled right-hand sides ``b`` (ny nx, k), copied.
 
-        Returns (y, z): ``y`` with the frame part reduced, ``z`` the stored interior parts.
+        Returns (y, z): ``y`` with the frame rows reduced, ``z`` the stored interior parts.
         """
         y = np.array(b, dtype=float)
+        k = y.shape[1]
         zs = []
         for g, (linv, yy) in zip(self.groups, self._factors):
-            z = (linv @ y[g.sep_ids][:, :, None])[:, :, 0]
-            np.add.at(y, g.ring_ids.ravel(), -(np.swapaxes(yy, 1, 2) @ z[:, :, None]).ravel())
+            z = linv @ y[g.sep_ids]                                  # (G, s, k)
+            np.add.at(y, g.ring_ids.ravel(), -(np.swapaxes(yy, 1, 2) @ z).reshape(-1, k))
             zs.append(z)
         return y, zs
 
     def backward(self, zs, x_frame):
-        """The full scaled solution from the interior parts and the frame's solution."""
+        """The full scaled solutions (ny nx, k) from the interior parts and the frame's."""
         ny, nx = self.shape
-        x = np.zeros(ny * nx)
+        x = np.zeros((ny * nx, x_frame.shape[1]))
         x[self.frame] = x_frame
         for g, (linv, yy), z in zip(self.groups[::-1], self._factors[::-1], zs[::-1]):
-            rhs = z - (yy @ x[g.ring_ids][:, :, None])[:, :, 0]
-            x[g.sep_ids] = (np.swapaxes(linv, 1, 2) @ rhs[:, :, None])[:, :, 0]
+            x[g.sep_ids] = np.swapaxes(linv, 1, 2) @ (z - yy @ x[g.ring_ids])
         return x
 
 
