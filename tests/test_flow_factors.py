@@ -239,7 +239,8 @@ def test_bad_input():
         pressure_flow_factor(g * np.nan, 1.0, 1.0)
     with pytest.raises(ParameterError, match="`dx` must be a positive spacing in mm"):
         pressure_flow_factor(g, 0.0, 1.0)
-    with pytest.raises(ParameterError, match="`method` must be one of direct, amg"):
+    with pytest.raises(ParameterError,
+                       match=r"`method` must be one of direct, amg \(or None: chosen by size\)"):
         pressure_flow_factor(g, 1.0, 1.0, method="lu")
     with pytest.raises(ParameterError, match="`direction` must be 'x' or 'y'"):
         pressure_flow_factor(g, 1.0, 1.0, direction="z")

@@ -15,8 +15,8 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from roughcli.errors import SolverError
-from roughcli.lubrication.flow import flow_factors
-from roughcli.lubrication.nested import GridFactor, frame_nodes
+from roughcli.lubrication.flow import DIRECT_MEMORY_MIB, choose_method, flow_factors
+from roughcli.lubrication.nested import GridFactor, frame_nodes, memory_mib
 
 
 def _grid_matrix(ny, nx, seed, closed=0.2):
@@ -93,3 +93,37 @@ def test_direct_flow_factors_equal_amg(level):
     assert direct.contact_fraction > (0.4 if level >= 0 else 0.1)
     assert direct.phi_x > 0  # a real comparison: flow along x near percolation too
     assert (direct.phi_y == 0) == (level >= 0)  # across: stopped at the two larger levels
+
+
+@pytest.mark.parametrize("shape", [(200, 160), (30, 900)])
+def test_memory_estimate_against_the_traced_peak(shape):
+    """memory_mib against the peak of numpy's allocations (tracemalloc) during the
+    factorisation and one frame Cholesky: within 0.6 to 1.05 of the estimate (it is an
+    upper bound, loose where the frame dominates)."""
+    import tracemalloc
+
+    ny, nx = shape
+    off_x, off_y, full = _grid_matrix(ny, nx, seed=1)
+    frame = frame_nodes(ny, nx)
+    own = full[frame][:, frame].toarray()
+    tracemalloc.start()
+    try:
+        factor = GridFactor(np.ones((ny, nx)), off_x, off_y)
+        sl.cho_factor(factor.frame_update + own, lower=True)
+        peak = tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+    assert 0.6 * memory_mib(ny, nx) <= peak <= 1.05 * memory_mib(ny, nx)
+    assert 8 * factor.stored_values / 2**20 < peak
+
+
+def test_the_default_solver_by_size():
+    # the liner's 702 x 702 within the direct solver's memory, a 2048^2 map and a long
+    # narrow one (a frame of 40 000 cells: a 12 GiB dense matrix) are not
+    assert memory_mib(702, 702) <= DIRECT_MEMORY_MIB < memory_mib(2048, 2048)
+    assert memory_mib(16, 20000) > 8 * 2 * (2 * 20000) ** 2 / 2**20 > DIRECT_MEMORY_MIB
+    assert choose_method(702, 702) == "direct"
+    assert choose_method(2048, 2048) == choose_method(16, 20000) == "amg"
+    g = _islands(72, seed=5, level=-1.0)
+    assert flow_factors(g, 0.01, 0.012, 1e-3).method == "direct"
+    assert flow_factors(g, 0.01, 0.012, 1e-3, method="amg").method == "amg"

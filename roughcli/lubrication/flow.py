@@ -32,8 +32,11 @@ problem: all of them), so one cell of each is pinned at p = 0 (``method="amg"`` 
 pressure problems' islands out of the matrix and, in the shear problem, solves the
 largest component singular and consistent with CG).
 
-Linear solver. The matrices are symmetric positive definite graph Laplacians.
-``method="direct"`` (default) is a sparse Cholesky factorisation by geometric nested
+Linear solver. The matrices are symmetric positive definite graph Laplacians. The
+default (``method=None``, :func:`choose_method`) is "direct" while its memory estimate
+stays within :data:`DIRECT_MEMORY_MIB` (maps up to about 1000 x 1000, not long narrow
+ones: the frame's dense matrix grows as (nx + ny)^2) and "amg" above; the output records
+which. ``method="direct"`` is a sparse Cholesky factorisation by geometric nested
 dissection with dense fronts (:mod:`roughcli.lubrication.nested`): the three problems
 differ only on the grid's edge rows and columns (wrap faces, inlet/outlet conditions,
 pins), so the interior is factorised once and each problem adds only the dense Cholesky
@@ -92,7 +95,8 @@ from roughcli.errors import MissingDependencyError, ParameterError, SolverError
 __all__ = ["FlowFactors", "flow_factors", "pressure_flow_factor", "shear_flow_factor",
            "percolates", "patir_cheng", "percolation_point", "solved_gap",
            "FLOW_BOUNDARY_CONDITIONS", "SHEAR_CONVENTION", "FLOW_DISCRETISATION",
-           "FLOW_METHODS", "FLOW_SOLVER", "BALANCE_RTOL"]
+           "FLOW_METHODS", "FLOW_SOLVER", "BALANCE_RTOL", "DIRECT_MEMORY_MIB",
+           "choose_method", "solver_description"]
 
 #: The boundary conditions of the three Reynolds problems (recorded in the output).
 FLOW_BOUNDARY_CONDITIONS = (
@@ -111,13 +115,21 @@ FLOW_DISCRETISATION = (
     "of g^3 (two half-cells in series), inlet/outlet faces one half-cell; Couette flux of a "
     "face the series value of its two half-cells; components by "
     "scipy.sparse.csgraph.connected_components (4-neighbours, periodic across)")
-#: The default linear solver (recorded in the output as flow_factor_solver).
-FLOW_SOLVER = (
-    "direct: sparse Cholesky by geometric nested dissection with dense fronts "
-    "(roughcli.lubrication.nested), the interior of the grid factorised once for phi_x, "
-    "phi_y and phi_s; flows through inlet and outlet (phi_s: every cross-section) agree "
-    "to 1e-6")
+#: The linear solvers as recorded in the output (flow_factor_solver).
+FLOW_SOLVER = {
+    "direct": "direct: sparse Cholesky by geometric nested dissection with dense fronts "
+              "(roughcli.lubrication.nested), the interior of the grid factorised once for "
+              "phi_x, phi_y and phi_s",
+    "amg": "amg: conjugate gradients (rtol 1e-10) preconditioned by a pyamg Ruge-Stueben "
+           "V-cycle, three solves",
+}
 FLOW_METHODS = ("direct", "amg")
+#: The default method is "direct" while its memory estimate
+#: (:func:`roughcli.lubrication.nested.memory_mib`: 640 MiB for 702 x 702, 1.6 GiB for
+#: 1024 x 1024, 6.6 GiB for 2048 x 2048, growing as n log n, and as (nx + ny)^2 for the
+#: frame of a long narrow map) stays within this, else "amg" (memory proportional to the
+#: cells; the choice is recorded in the output).
+DIRECT_MEMORY_MIB = 1536.0
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
 _CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
@@ -151,7 +163,21 @@ def solved_gap(final_gap, contact) -> np.ndarray:
     return np.maximum(g, 0.0)
 
 
-def _check(gap, dx, dy, method) -> np.ndarray:
+def choose_method(ny: int, nx: int) -> str:
+    """The default linear solver for an (ny, nx) gap: "direct" within
+    :data:`DIRECT_MEMORY_MIB`, else "amg"."""
+    from roughcli.lubrication.nested import memory_mib
+
+    return "direct" if memory_mib(ny, nx) <= DIRECT_MEMORY_MIB else "amg"
+
+
+def solver_description(method: str) -> str:
+    """The output's text for ``method``, with the check that every solve passes."""
+    return (FLOW_SOLVER[method] + "; flows through inlet and outlet (phi_s: every "
+            "cross-section) agree to 1e-6")
+
+
+def _check(gap, dx, dy, method) -> tuple[np.ndarray, str]:
     g = np.asarray(gap, dtype=float)
     if g.ndim != 2 or min(g.shape) < 1:
         raise ParameterError(f"`gap` must be a 2-D (ny, nx) array, got shape {g.shape}")
@@ -164,10 +190,12 @@ def _check(gap, dx, dy, method) -> np.ndarray:
     for name, v in (("dx", dx), ("dy", dy)):
         if not (math.isfinite(v) and v > 0):
             raise ParameterError(f"`{name}` must be a positive spacing in mm, got {v!r}")
+    if method is None:
+        method = choose_method(*g.shape)
     if method not in FLOW_METHODS:
-        raise ParameterError(f"`method` must be one of {', '.join(FLOW_METHODS)}, "
-                             f"got {method!r}")
-    return g
+        raise ParameterError(f"`method` must be one of {', '.join(FLOW_METHODS)} (or None: "
+                             f"chosen by size), got {method!r}")
+    return g, method
 
 
 def _face(ga, gb):
@@ -550,7 +578,7 @@ def _normalised(g):
 
 
 def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
-                         method: str = "direct") -> float:
+                         method: str | None = None) -> float:
     """Pressure flow factor phi_x (``direction="x"``) or phi_y of the gap field.
 
     Parameters
@@ -561,7 +589,7 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
         Grid spacing along x (axis 1) and y (axis 0).
     direction : "x" or "y"
         Flow direction; the other one is periodic.
-    method : "direct" (default) or "amg"
+    method : "direct", "amg" or None (default: :func:`choose_method`)
         Linear solver (see the module docstring).
 
     Returns
@@ -569,7 +597,7 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
     float
         phi [1]; 0 when no open path joins inlet and outlet (percolation).
     """
-    g = _check(gap, dx, dy, method)
+    g, method = _check(gap, dx, dy, method)
     if direction not in ("x", "y"):
         raise ParameterError(f"`direction` must be 'x' or 'y', got {direction!r}")
     h, gn = _normalised(g)
@@ -583,12 +611,12 @@ def pressure_flow_factor(gap, dx: float, dy: float, *, direction: str = "x",
 
 
 def shear_flow_factor(gap, dx: float, dy: float, sigma: float, *,
-                      method: str = "direct") -> float:
+                      method: str | None = None) -> float:
     """Shear flow factor phi_s (smooth face sliding along +x over the stationary surface).
 
     ``sigma`` [mm] is Sq of the solved surface. Returns (2 q / U - h) / sigma [1].
     """
-    g = _check(gap, dx, dy, method)
+    g, method = _check(gap, dx, dy, method)
     if not (math.isfinite(sigma) and sigma > 0):
         raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
     h, gn = _normalised(g)
@@ -645,7 +673,7 @@ def percolates(gap, direction: str = "x") -> bool:
 
 
 def flow_factors(gap, dx: float, dy: float, sigma: float, *,
-                 method: str = "direct") -> FlowFactors:
+                 method: str | None = None) -> FlowFactors:
     """phi_x, phi_y and phi_s of one gap field (see the module docstring).
 
     Parameters
@@ -656,11 +684,11 @@ def flow_factors(gap, dx: float, dy: float, sigma: float, *,
         Grid spacing.
     sigma : float [mm]
         Sq of the solved surface (composite for two measured surfaces).
-    method : "direct" (default) or "amg"
+    method : "direct", "amg" or None (default: :func:`choose_method`)
         Linear solver (see the module docstring); "direct" factorises the interior of
         the grid once for the three problems.
     """
-    g = _check(gap, dx, dy, method)
+    g, method = _check(gap, dx, dy, method)
     if not (math.isfinite(sigma) and sigma > 0):
         raise ParameterError(f"`sigma` must be a positive Sq in mm, got {sigma!r}")
     h, gn = _normalised(g)

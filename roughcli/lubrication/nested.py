@@ -36,7 +36,7 @@ import numpy as np
 
 from roughcli.errors import SolverError
 
-__all__ = ["LEAF", "GridFactor", "frame_nodes"]
+__all__ = ["LEAF", "GridFactor", "frame_nodes", "memory_mib"]
 
 #: Boxes of at most this many cells are eliminated whole (no further split).
 LEAF = 30
@@ -152,6 +152,31 @@ def _tree(ny: int, nx: int):
     return tuple(groups[::-1]), top
 
 
+def memory_mib(ny: int, nx: int) -> float:
+    """Estimated peak memory [MiB] of :class:`GridFactor` on an (ny, nx) grid plus one
+    frame factorisation: the stored factors (L^-1 and Y of every box), the front buffer,
+    the largest update matrix and the frame's dense Schur complement (twice: the matrix
+    and its Cholesky factor), from the box shapes alone (no tree is built).
+
+    702 x 702: about 580 MiB (the liner's flow factors peaked at 880 MiB RSS with the
+    areal solve's own 160 MiB and the process).
+    """
+    counts: dict[tuple, int] = {(ny - 2, nx - 2): 1} if ny >= 3 and nx >= 3 else {}
+    stored = front = update = 0.0
+    while counts:
+        shape = max(counts, key=lambda sh: (sh[0] * sh[1], sh))
+        n = counts.pop(shape)
+        t = _template(*shape)
+        s, r = t.sep.shape[0], t.ring.shape[0]
+        stored += n * s * (s + r)
+        front = max(front, n * (s + r) ** 2)
+        update = max(update, n * r * r)
+        for ch, cw, _, _ in t.children:
+            counts[(ch, cw)] = counts.get((ch, cw), 0) + n
+    nf = frame_nodes(ny, nx).size if ny * nx <= 4_000_000 else 2 * (ny + nx)
+    return 8.0 * (stored + front + 2 * update + 2 * nf * nf) / 2**20
+
+
 def frame_nodes(ny: int, nx: int) -> np.ndarray:
     """Flat ids of the frame: rows 0 and ny-1, then columns 0 and nx-1 between them."""
     idx = np.arange(ny * nx).reshape(ny, nx)
@@ -214,6 +239,8 @@ class GridFactor:
                     del updates[(ch, cw)]
             linv, y, updates[g.shape] = _eliminate(front, s)
             self._factors.append((linv, y))
+        #: how many float64 values the stored factors hold (L^-1 and Y of every box)
+        self.stored_values = sum(linv.size + y.size for linv, y in self._factors)
         # the interior's contribution to the frame's Schur complement
         nf = self.frame.size
         self.frame_update = np.zeros((nf, nf))

@@ -23,11 +23,12 @@ from roughcli.errors import SolverError
 from roughcli.lubrication.flow import (
     FLOW_BOUNDARY_CONDITIONS,
     FLOW_DISCRETISATION,
-    FLOW_SOLVER,
     SHEAR_CONVENTION,
+    choose_method,
     flow_factors,
     percolation_point,
     solved_gap,
+    solver_description,
 )
 
 __all__ = ["FLOW_ATTRS", "FLOW_STEP_FIELDS", "FLOW_STATUS", "FlowFactorWarning",
@@ -76,21 +77,23 @@ def step_flow_factors(solution, dx: float, dy: float, sigma: float, *, step: int
     :class:`~roughcli.errors.SolverError` (status 1, with a :class:`FlowFactorWarning`
     naming ``step`` and ``load``, e.g. "mean pressure 20 MPa").
     """
+    g = solved_gap(solution.final_gap, solution.contact)
+    method = choose_method(*g.shape)  # one grid for every step: the same choice
     if not solution.success:
         return dict.fromkeys(FLOW_STEP_FIELDS, math.nan) | {
-            "flow_status": 2, "flow_status_message": "contact solve failed"}
-    g = solved_gap(solution.final_gap, solution.contact)
+            "flow_status": 2, "flow_status_message": "contact solve failed",
+            "flow_method": method}
     try:
-        ff = flow_factors(g, dx, dy, sigma)
+        ff = flow_factors(g, dx, dy, sigma, method=method)
     except SolverError as exc:
         where = f"step {step}" + (f" ({load})" if load else "")
         warnings.warn(f"{where}: no flow factors, NaN recorded: {exc}", FlowFactorWarning,
                       stacklevel=2)
         return dict.fromkeys(FLOW_STEP_FIELDS, math.nan) | {
-            "flow_status": 1, "flow_status_message": str(exc)}
+            "flow_status": 1, "flow_status_message": str(exc), "flow_method": method}
     return {"flow_factor_x": ff.phi_x, "flow_factor_y": ff.phi_y,
             "shear_flow_factor": ff.phi_s, "flow_h_over_sigma": ff.mean_gap / sigma,
-            "flow_status": 0, "flow_status_message": ""}
+            "flow_status": 0, "flow_status_message": "", "flow_method": method}
 
 
 def with_flow_factors(ds, records: list[dict], sigma: float):
@@ -121,7 +124,8 @@ def with_flow_factors(ds, records: list[dict], sigma: float):
         flow_factor_boundary_conditions=FLOW_BOUNDARY_CONDITIONS,
         flow_factor_shear_convention=SHEAR_CONVENTION,
         flow_factor_discretisation=FLOW_DISCRETISATION,
-        flow_factor_solver=FLOW_SOLVER,
+        flow_factor_solver="; ".join(solver_description(m) for m in sorted(
+            {r["flow_method"] for r in records})),
     )
     return out
 
