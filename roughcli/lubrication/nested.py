@@ -152,6 +152,7 @@ def _tree(ny: int, nx: int):
     return tuple(groups[::-1]), top
 
 
+@lru_cache(maxsize=64)
 def memory_mib(ny: int, nx: int) -> float:
     """Estimated peak memory [MiB] of :class:`GridFactor` on an (ny, nx) grid plus one
     frame factorisation: the stored factors (L^-1 and Y of every box), the front buffer,
