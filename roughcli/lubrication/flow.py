@@ -51,14 +51,14 @@ the independent cross-check (tests/test_flow_factors.py runs the exact limits wi
 Measured on the liner sample's solved gap at 20 MPa (702 x 702, 0.49 M unknowns a
 problem), CPU seconds of the three factors, one BLAS thread, this shared 2-core machine
 (``PYTHONPATH=. nice -n 5 python benchmarks/bench_flow.py --amg --superlu --no-sweep``,
-load average 7.2; wall time follows the load):
+load average 3.6-5.7; wall time follows the load):
 
 =====================================================  ===========  =================
 solver                                                 CPU [s]      note
 =====================================================  ===========  =================
-direct: nested dissection, dense fronts (default)      4.6          peak RSS 825 MiB
-amg: Ruge-Stueben V-cycle + CG, 90-100 iterations      14.2         values to 5e-9
-SuperLU, geometric nested-dissection order, NATURAL    4.3 x 3      phi_x only: one
+direct: nested dissection, dense fronts (default)      4.8          peak RSS 876 MiB
+amg: Ruge-Stueben V-cycle + CG, 90-100 iterations      16.5         values to 5e-9
+SuperLU, geometric nested-dissection order, NATURAL    5.2 x 3      phi_x only: one
                                                                     factorisation,
                                                                     nnz(L+U) 51 M
 SuperLU, its minimum-degree / COLAMD orderings         152.9        on 350 x 350 only
@@ -292,7 +292,7 @@ def _solve(matrix, rhs, method, x0=None, floating=None):
     except ImportError:
         raise MissingDependencyError(
             "flow factors with method='amg' need pyamg (a dependency of roughcontact): "
-            "pip install pyamg, or use method='direct' (the default)") from None
+            "pip install pyamg, or use method='direct'") from None
     from scipy.sparse.linalg import cg
 
     # Jacobi scaling first: the conductances g^3 span many decades near contacts
