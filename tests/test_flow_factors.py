@@ -381,3 +381,18 @@ def test_a_failed_flow_solve_costs_only_its_step(tmp_path, monkeypatch):
         np.testing.assert_array_equal(broken[name].values[[0, 2]], whole[name].values[[0, 2]])
     # the contact solve itself is untouched
     np.testing.assert_array_equal(broken["mean_gap"].values, whole["mean_gap"].values)
+    # the CLI: exit 0, the file written, the warning as one line on stderr
+    from conftest import stderr_of
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    calls.clear()
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["sweep", str(src), "--areal", "--mean-pressures",
+                                   "10,100,1000", "--boundary", "periodic", "--flow-factors",
+                                   "-q"])
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("roughcontact: warning: step 1 (mean pressure 100 MPa): no flow factors, NaN "
+            "recorded: flow factors: injected failure\n") in stderr_of(res)
+    assert "FlowFactorWarning" not in stderr_of(res)  # not Python's own warning format

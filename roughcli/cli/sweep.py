@@ -148,11 +148,25 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
         total, compress = len(prep.rows) * len(step_values), prep.config.output.compress
         kwargs = {"loads": step_values} if control == "load" else {"approaches": step_values}
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    import warnings
+
+    from roughcli.results.flow import FlowFactorWarning
+
     try:
-        with progress_callback(console, "areal sweep" if areal else "sweeping", total, quiet,
-                               done) as callback:
-            ds = guarded(debug, run, input, cfg, on_step_done=callback,
-                         command_line=command_line, prepared=prep, **kwargs)
+        # a step without flow factors (FlowFactorWarning) becomes one line after the run;
+        # any other warning is shown as before
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", FlowFactorWarning)
+            with progress_callback(console, "areal sweep" if areal else "sweeping", total,
+                                   quiet, done) as callback:
+                ds = guarded(debug, run, input, cfg, on_step_done=callback,
+                             command_line=command_line, prepared=prep, **kwargs)
+        for w in caught:
+            if issubclass(w.category, FlowFactorWarning):
+                console.print(f"roughcontact: warning: {w.message}", markup=False,
+                              soft_wrap=True)
+            else:
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
         written = guarded(debug, write_netcdf, ds, out_path, overwrite=overwrite,
                           compress=compress, expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
