@@ -143,6 +143,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-sweep", action="store_true", help="only the one-step timing")
     ap.add_argument("--amg", action="store_true", help="also time method='amg'")
+    ap.add_argument("--pressure", type=float, default=20.0,
+                    help="mean pressure of the one step [MPa] (default 20)")
     ap.add_argument("--superlu", action="store_true",
                     help="also time SuperLU on the nested-dissection-ordered phi_x matrix")
     ap.add_argument("--crop", type=int, default=None,
@@ -154,14 +156,14 @@ def main():
     from roughcli.runs.areal_sweep import run_areal_sweep
     from roughcli.solvers.areal import solve_areal
 
-    cfg = build_config(None, loading__mean_pressure=20.0, loading__g0=None)
+    cfg = build_config(None, loading__mean_pressure=args.pressure, loading__g0=None)
     prep = prepare_areal(LINER, cfg)
     hm = prep.base.heightmap
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
-    sol, w, c = _timed(solve_areal, op, prep.gap, force=20.0 * op.area)
+    sol, w, c = _timed(solve_areal, op, prep.gap, force=args.pressure * op.area)
     g = solved_gap(sol.final_gap, sol.contact)
     sigma = surface_sigma(prep.heights)
-    print(f"liner {hm.ny} x {hm.nx}, 20 MPa: contact {sol.contact.mean():.4f}, "
+    print(f"liner {hm.ny} x {hm.nx}, {args.pressure:g} MPa: contact {sol.contact.mean():.4f}, "
           f"h/sigma {g.mean() / sigma:.3f}; contact solve wall {w:.2f} s, cpu {c:.2f} s, "
           f"peak RSS {_rss_mib():.0f} MiB", flush=True)
     if args.crop:

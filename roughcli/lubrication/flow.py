@@ -66,7 +66,8 @@ cholespy 2.2 (CHOLMOD, its bundled reference BLAS)     8.5 x 3      one factoris
 =====================================================  ===========  =================
 
 The direct method's values equal AMG-CG's to 5e-9 (the CG tolerance) at 1, 20 and 200
-MPa; the balance check passes to round-off. SuperLU on a nested-dissection order is
+MPa (``bench_flow.py --amg --no-sweep --pressure P``); the balance check passes to
+round-off. SuperLU on a nested-dissection order is
 three times the factorisations (the three matrices differ) and its LU fills twice a
 Cholesky; with SuperLU's own orderings the fill exploded (earlier measurement, the first
 350 x 350 cells). cholespy (PyPI wheel, CHOLMOD) was timed once from a scratch install,
