@@ -239,7 +239,8 @@ def test_bad_input():
         pressure_flow_factor(g * np.nan, 1.0, 1.0)
     with pytest.raises(ParameterError, match="`dx` must be a positive spacing in mm"):
         pressure_flow_factor(g, 0.0, 1.0)
-    with pytest.raises(ParameterError, match="`method` must be one of amg, direct"):
+    with pytest.raises(ParameterError,
+                       match=r"`method` must be one of direct, amg \(or None: chosen by size\)"):
         pressure_flow_factor(g, 1.0, 1.0, method="lu")
     with pytest.raises(ParameterError, match="`direction` must be 'x' or 'y'"):
         pressure_flow_factor(g, 1.0, 1.0, direction="z")
@@ -286,6 +287,36 @@ def test_cli_areal_sweep_with_flow_factors(tmp_path, monkeypatch):
     res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc")])
     assert res.exit_code == 0, stderr_of(res)
     assert expected in " ".join(stderr_of(res).split())
+    # the flow factors and the percolation point in summary -f csv and -f json
+    import csv
+    import io
+    import json
+
+    with xr.open_dataset(tmp_path / "m.sweep.nc") as ds:
+        want = {n: ds[n].values for n in ("flow_h_over_sigma", "flow_factor_x",
+                                          "flow_factor_y", "shear_flow_factor", "mean_gap")}
+        sigma = float(ds["flow_sigma"])
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc"), "-f", "csv"])
+    assert res.exit_code == 0, stderr_of(res)
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc"), "-f", "json"])
+    assert res.exit_code == 0, stderr_of(res)
+    payload = json.loads(res.stdout)
+    assert len(rows) == len(payload["steps"]) == 6
+    for name in ("flow_h_over_sigma", "flow_factor_x", "flow_factor_y", "shear_flow_factor"):
+        assert payload["units"][name] == "1"
+        np.testing.assert_allclose([float(r[name]) for r in rows], want[name], rtol=1e-12)
+        np.testing.assert_allclose([r[name] for r in payload["steps"]], want[name],
+                                   rtol=1e-12)
+    # h/sigma is the mean solved gap over Sq; phi_x > 1 > phi_y on the ridged map
+    np.testing.assert_allclose([float(r["flow_h_over_sigma"]) for r in rows],
+                               want["mean_gap"] / sigma, rtol=1e-9)
+    assert float(rows[0]["flow_factor_x"]) > 1 > float(rows[0]["flow_factor_y"]) > 0
+    assert {int(r["percolation_step"]) for r in rows} == {k}
+    assert {r["percolation_step"] for r in payload["steps"]} == {k}
+    assert float(rows[0]["percolation_contact_fraction"]) == pytest.approx(
+        float(rows[k]["contact_fraction"]), rel=1e-12)
+    assert [int(r["flow_status"]) for r in rows] == [0] * 6
     res = runner.invoke(app, ["plot", str(tmp_path / "m.sweep.nc")])
     assert res.exit_code == 0, stderr_of(res)
     assert (tmp_path / "m.sweep.png").stat().st_size > 0
@@ -304,3 +335,64 @@ def test_flow_figure_refuses_a_file_without_flow_factors():
     with pytest.raises(InputFormatError, match="no flow factors in this file: run sweep "
                                                "--areal with --flow-factors"):
         flow_factor_figure(xr.Dataset({"force": ("step", [1.0])}))
+
+
+def test_a_failed_flow_solve_costs_only_its_step(tmp_path, monkeypatch):
+    """A SolverError of one step's flow solve: that step NaN with flow_status 1, its
+    message and a warning naming the step and load; every other step as in an unbroken run."""
+    from conftest import rough_map_um, write_h5
+
+    import roughcli.results.flow as results_flow
+    from roughcli.config import build_config
+    from roughcli.errors import SolverError
+    from roughcli.results.flow import FlowFactorWarning
+    from roughcli.runs.areal_sweep import run_areal_sweep
+
+    src = write_h5(tmp_path / "m.h5", {"heights": rough_map_um(32, 32, seed=3)})
+    cfg = build_config(None, flow__factors=True, loading__boundary="periodic")
+    pressures = [10.0, 100.0, 1000.0]
+    names = ("flow_factor_x", "flow_factor_y", "shear_flow_factor", "flow_h_over_sigma")
+    whole = run_areal_sweep(src, cfg, mean_pressures=pressures)
+    assert np.all(whole["flow_status"].values == 0)
+    assert list(whole["flow_status_message"].values) == ["", "", ""]
+
+    real, calls = results_flow.flow_factors, []
+
+    def failing_at_step_1(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise SolverError("flow factors: injected failure")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(results_flow, "flow_factors", failing_at_step_1)
+    with pytest.warns(FlowFactorWarning) as caught:
+        broken = run_areal_sweep(src, cfg, mean_pressures=pressures)
+    assert len(calls) == 3  # the sweep went on after the failure
+    assert [str(w.message) for w in caught] == [
+        "step 1 (mean pressure 100 MPa): no flow factors, NaN recorded: flow factors: "
+        "injected failure"]
+    assert list(broken["flow_status"].values) == [0, 1, 0]
+    assert list(broken["flow_status_message"].values) == [
+        "", "flow factors: injected failure", ""]
+    assert broken["flow_status"].attrs["flag_meanings"] == (
+        "ok flow_solve_failed contact_solve_failed")
+    for name in names:
+        assert np.isnan(broken[name].values[1])
+        np.testing.assert_array_equal(broken[name].values[[0, 2]], whole[name].values[[0, 2]])
+    # the contact solve itself is untouched
+    np.testing.assert_array_equal(broken["mean_gap"].values, whole["mean_gap"].values)
+    # the CLI: exit 0, the file written, the warning as one line on stderr
+    from conftest import stderr_of
+    from typer.testing import CliRunner
+
+    from roughcli.cli import app
+
+    calls.clear()
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["sweep", str(src), "--areal", "--mean-pressures",
+                                   "10,100,1000", "--boundary", "periodic", "--flow-factors",
+                                   "-q"])
+    assert res.exit_code == 0, stderr_of(res)
+    assert ("roughcontact: warning: step 1 (mean pressure 100 MPa): no flow factors, NaN "
+            "recorded: flow factors: injected failure\n") in stderr_of(res)
+    assert "FlowFactorWarning" not in stderr_of(res)  # not Python's own warning format
