@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
-import scipy.linalg
 
 from roughcli.errors import KernelNotPositiveDefiniteError, ParameterError
 
@@ -104,6 +102,8 @@ def influence_column(
 
 def dense_influence_matrix(column: np.ndarray) -> np.ndarray:
     """The dense symmetric Toeplitz matrix of a free-boundary column [mm/MPa]."""
+    import scipy.linalg  # only here: ~0.05 s of every process's start-up otherwise
+
     return scipy.linalg.toeplitz(column)
 
 
@@ -153,10 +153,10 @@ class InfluenceOperator:
             col = influence_column(self.n, self.pixel_size, self.contact_modulus,
                                    self.reference_length)
             circ = np.concatenate([col, [0.0], col[:0:-1]])  # size 2n
-            spectrum = scipy.fft.rfft(circ)
+            spectrum = np.fft.rfft(circ)
         else:
             spectrum = periodic_symbol(self.n, self.pixel_size, self.contact_modulus)
-            col = scipy.fft.irfft(spectrum, n=self.n)
+            col = np.fft.irfft(spectrum, n=self.n)
         object.__setattr__(self, "_column", col)
         object.__setattr__(self, "_spectrum", spectrum)
 
@@ -185,15 +185,21 @@ class InfluenceOperator:
         return self.n * self.pixel_size
 
     def matvec(self, pressure: np.ndarray) -> np.ndarray:
-        """Displacement u = K p [mm] for pressures p [MPa], O(n log n)."""
+        """Displacement u = K p [mm] for pressures p [MPa], O(n log n).
+
+        numpy.fft, not scipy.fft: the same pocketfft (bit-identical products), without
+        scipy.fft's backend dispatch (~7 us of the ~35 us of a 1404-point product).
+        """
         m = self.fft_size
-        u = scipy.fft.irfft(self._spectrum * scipy.fft.rfft(pressure, n=m), n=m)
+        u = np.fft.irfft(self._spectrum * np.fft.rfft(pressure, n=m), n=m)
         return u[: self.n]
 
     def dense(self) -> np.ndarray:
         """The dense n x n matrix [mm/MPa] (memory 8 n^2 bytes)."""
         if self.boundary == "free":
             return dense_influence_matrix(self._column)
+        import scipy.linalg
+
         return scipy.linalg.circulant(self._column)
 
 

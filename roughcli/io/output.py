@@ -17,7 +17,7 @@ from pathlib import Path
 from roughcli.errors import OutputError
 
 __all__ = ["NETCDF_ENGINE", "check_target", "check_output_path", "atomic_write", "write_netcdf",
-           "default_output_path", "target_state", "temp_prefix"]
+           "default_output_path", "target_state", "temp_prefix", "import_writer"]
 
 # h5netcdf: NetCDF-4/HDF5 through h5py, no netCDF-C library needed.
 NETCDF_ENGINE = "h5netcdf"
@@ -220,6 +220,26 @@ def _link_new(tmp: str, path: Path) -> None:
     os.unlink(tmp)
 
 
+def import_writer() -> None:
+    """Import what building and writing a result needs (xarray, pandas, h5netcdf and, when
+    installed, dask's top level, which xarray's writer asks whether an array is a dask
+    collection): ~0.45 s of CPU that :func:`roughcli.runs.pipeline.run` spends in a thread
+    while worker processes solve, instead of after them. Importing twice is harmless, so
+    a failure here is left to the import that needs the module (same error, same place).
+    """
+    import importlib.util
+
+    try:
+        import h5netcdf  # noqa: F401
+        import xarray  # noqa: F401
+        from xarray.backends import H5NetCDFStore  # noqa: F401
+
+        if importlib.util.find_spec("dask") is not None:
+            import dask  # noqa: F401
+    except Exception:  # noqa: BLE001 -- re-raised where the module is used
+        return
+
+
 def _encoding(ds, compress: bool):
     if not compress:
         return None
@@ -242,9 +262,12 @@ def _dump(ds, target, encoding) -> None:
     """
     from xarray.backends import H5NetCDFStore
 
+    from roughcli.results.lazy_dask import no_dask_import
+
     store = H5NetCDFStore.open(target, mode="w", lock=False)
     try:
-        ds.dump_to_store(store, encoding=encoding or {})
+        with no_dask_import():  # its encoders ask whether each variable is a dask array
+            ds.dump_to_store(store, encoding=encoding or {})
     finally:
         store.close()
 

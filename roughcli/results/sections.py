@@ -241,4 +241,7 @@ def to_dataset(results: list[SectionResult], x: np.ndarray | None, attrs: dict):
                 data_vars[name] = (("section", "depth", "x"),
                                    np.stack([r.stress.get(name, nan) for r in results]),
                                    _attrs(name))
-    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy arrays only: xarray need not import dask.array to see it
+        return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)

@@ -2,24 +2,27 @@
 
 Every executor has the same four methods (``submit``, ``wait_first``, ``cancel``,
 ``close``), so :func:`roughcli.runs.batch.run_batch` does not know which one it drives.
-The local pool starts its workers with ``spawn``, the start method of the pipeline's
-section pool (forked workers can hang on BLAS or solver locks inherited mid-use).
+The local pool starts its workers with ``spawn`` (forked workers can hang on BLAS or solver
+locks inherited mid-use); the one exception is :func:`process_pool` with ``fork=True``, which
+the section pool of ``solve`` asks for only when :func:`fork_is_safe` (Linux, no other Python
+thread in the process).
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 
 from roughcli.errors import MissingDependencyError, ParameterError
 
 __all__ = ["DASK_MISSING_MESSAGE", "InlineExecutor", "PoolExecutor", "DaskExecutor",
            "require_dask", "get_executor", "executor_target", "held_signals", "worker_signals",
-           "dask_setup", "spawn_context", "process_pool", "pool_initializer"]
+           "dask_setup", "spawn_context", "process_pool", "pool_initializer", "fork_is_safe"]
 
 
 @contextlib.contextmanager
-def held_signals():
+def held_signals(*, tracker: bool = True):
     """Hold SIGINT and SIGTERM (blocked, not lost) while worker processes are started.
 
     A spawned worker reads its start-up data from a pipe the parent writes; an interrupt
@@ -29,10 +32,23 @@ def held_signals():
     delivered to the parent as soon as the start-up is complete. The workers inherit the
     mask: SIGINT stays blocked in them for good (the parent alone handles Ctrl-C), and
     :func:`worker_signals` unblocks SIGTERM, so that ``Pool.terminate`` ends them.
+    A forked pool (``tracker=False``) registers no named semaphores, so it needs no
+    resource tracker (whose start costs a fresh interpreter).
     """
     if not hasattr(signal, "pthread_sigmask"):
         yield
         return
+    if tracker:
+        _start_resource_tracker()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker before a hold (see below)."""
     # multiprocessing starts its resource tracker on the first pool or lock, and
     # ensure_running() UNBLOCKS SIGINT and SIGTERM after spawning it: started inside the hold,
     # it would end the hold early and let a Ctrl-C hit workers still importing ("Fatal
@@ -40,11 +56,6 @@ def held_signals():
     from multiprocessing import resource_tracker
 
     resource_tracker.ensure_running()
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def worker_signals() -> None:
@@ -293,15 +304,85 @@ def pool_initializer(initializer, initargs) -> None:
         initializer(*initargs)
 
 
+def fork_is_safe() -> bool:
+    """Whether a pool may fork this process instead of spawning fresh interpreters.
+
+    Forking copies the process as it is, so its workers start in milliseconds with every
+    module imported (a spawned worker imports numpy, scipy and the package again, ~0.5 s
+    of CPU). What makes fork hang is a lock held by another thread at the moment of the
+    fork (the child inherits it locked, and nobody releases it): this says yes only on
+    Linux and when this process runs no other Python thread (a fresh ``roughcontact``
+    process; not a progress bar's refresh thread, a Dask worker or a threaded caller).
+    OpenBLAS, the one native thread pool of the solve, quiesces its threads at fork
+    (``pthread_atfork``).
+    """
+    import multiprocessing
+    import threading
+
+    return (sys.platform.startswith("linux") and threading.active_count() == 1
+            and "fork" in multiprocessing.get_all_start_methods())
+
+
 @contextlib.contextmanager
-def process_pool(workers: int, initializer=None, initargs=()):
+def process_pool(workers: int, initializer=None, initargs=(), *, fork: bool = False):
     """The one factory of the local process pools (the sections of ``solve``, the sweeps;
     :class:`PoolExecutor` of the batches uses the same start method): spawned workers,
     signals held while they start (:func:`held_signals`), :func:`worker_signals` in each.
     Leaving the block terminates the workers, so an interrupt does not wait for the queue.
+
+    ``fork=True``: forked workers instead (:class:`ForkedPool`), only when
+    :func:`fork_is_safe` says so (the caller checks, before any thread of its own starts).
     """
+    if fork:
+        pool = ForkedPool(workers, initializer, initargs)
+        try:
+            yield pool
+        except BaseException:
+            pool.abort()
+            raise
+        pool.close()
+        return
     with held_signals():
         pool = spawn_context().Pool(workers, initializer=pool_initializer,
                                     initargs=(initializer, initargs))
     with pool:
         yield pool
+
+
+class ForkedPool:
+    """Forked workers behind ``imap`` (in order, like ``multiprocessing.Pool.imap``).
+
+    A ``concurrent.futures.ProcessPoolExecutor`` with the fork context, not a
+    ``multiprocessing.Pool``: the Pool's ``terminate`` first takes the lock of its task
+    queue, which a worker holds while it waits for a task, so a worker killed there (a
+    SIGTERM to the whole process group, within milliseconds of a fork) left the parent
+    waiting for ever (``tests/test_signals.py``, "SIGTERM-while-workers-start"). The
+    executor notices a dead worker and never takes that lock. The workers are forked at
+    the first ``imap`` (the executor starts them all then, before its own threads), with
+    the signals held (:func:`held_signals`); ``initargs`` are inherited, not pickled.
+    """
+
+    def __init__(self, workers: int, initializer=None, initargs=()):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.executor = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+            initializer=pool_initializer, initargs=(initializer, initargs))
+
+    def imap(self, fn, items, chunksize: int = 1):
+        with held_signals(tracker=False):  # the first submit forks every worker
+            return self.executor.map(fn, items, chunksize=chunksize)
+
+    def abort(self) -> None:
+        """End the workers now (an interrupt): running tasks are not waited for."""
+        for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
+            with contextlib.suppress(OSError):
+                proc.terminate()
+        # wait=True: the executor's thread sees the workers gone and ends at once; left
+        # running, it raced the interpreter's exit hook for its wake-up pipe (CPython
+        # 3.11: "OSError: [Errno 9] Bad file descriptor" printed at exit)
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)

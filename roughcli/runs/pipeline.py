@@ -38,7 +38,7 @@ from roughcli.results.sections import (
     section_result,
     to_dataset,
 )
-from roughcli.runs.executors import process_pool
+from roughcli.runs.executors import fork_is_safe, process_pool
 from roughcli.solvers import SKIPPED, make_solver
 from roughcli.surface import form as form_module
 from roughcli.surface.conditioning import condition_sections, fit_map_form
@@ -261,8 +261,15 @@ def _partial(path, options) -> bool:
 # --- solving -----------------------------------------------------------------------------
 
 _WORKER: dict = {}
-#: Below this many nodes in all, the fast solver runs in-process unless --workers says so.
+#: Below this many nodes in all, the fast solver runs in-process unless --workers says so
+#: (spawned workers: each imports numpy, scipy and the package again, ~0.5 s of CPU).
 FAST_SERIAL_POINTS = 2_000_000
+#: ... unless the workers can be forked (:func:`roughcli.runs.executors.fork_is_safe`):
+#: a forked worker starts in a few ms with everything imported, so from this many nodes
+#: (~0.1 s of fast solves) the sections go to every core. Measured with
+#: ``benchmarks/bench_startup.py``: the liner map's 702 x 702 nodes, 1.1 s of solving,
+#: take 0.6 s of wall time on 2 forked workers.
+FAST_FORK_POINTS = 50_000
 
 
 def build_solver(prep: PreparedRun):
@@ -351,6 +358,8 @@ def _with_stress(prep, sections, mapper) -> list[SectionResult]:
 
 def _worker_init(prep: PreparedRun) -> None:
     # (process_pool set the worker signals: the parent alone handles Ctrl-C)
+    if _WORKER.get("prep") is prep:  # forked: the parent's solver (K built) is inherited
+        return
     _WORKER.clear()
     _WORKER["prep"] = prep  # no solver here: a raising initializer makes Pool respawn forever
 
@@ -365,21 +374,35 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
+def section_workers(prep: PreparedRun, workers: int | None, *, fork: bool) -> int:
+    """Processes for the sections of ``prep``: ``workers``, or by default every core,
+    except fast-solver jobs too small to repay starting the workers (below
+    :data:`FAST_FORK_POINTS` nodes with forked workers, :data:`FAST_SERIAL_POINTS` with
+    spawned ones); never more than there are sections."""
+    rows = len(prep.rows)
+    if workers is None:
+        points = rows * prep.heightmap.nx
+        small = (prep.config.solver.name == "fast"
+                 and points < (FAST_FORK_POINTS if fork else FAST_SERIAL_POINTS))
+        workers = 1 if small else default_workers()
+    return max(1, min(int(workers), rows))
+
+
 def solve_sections(prep: PreparedRun, *, workers: int | None = None,
-                   on_section_done=None) -> list[SectionResult]:
+                   on_section_done=None, meanwhile=None) -> list[SectionResult]:
     """Solve every chosen section, in section order, on ``workers`` processes.
 
     The numbers do not depend on ``workers``: each section is solved independently by
-    the same code on the same K.
+    the same code on the same K (``tests/test_startup.py`` checks the bits).
+
+    ``meanwhile``: a function of no arguments run in a thread of this process while the
+    workers solve (started after they are forked; waited for before returning), e.g. the
+    imports the result file needs. Not called when the sections are solved in-process
+    (it would only compete with the solve for the interpreter).
     """
     rows = [int(k) for k in prep.rows]
-    if workers is None:
-        # Starting a worker process costs ~0.5 s (imports + K); the fast solver does a
-        # 702 x 702 map in about a second on one core, so small jobs stay in-process.
-        small = prep.config.solver.name == "fast" and len(rows) * prep.heightmap.nx < FAST_SERIAL_POINTS
-        workers = 1 if small else default_workers()
-    workers = int(workers)
-    workers = max(1, min(workers, len(rows)))
+    fork = fork_is_safe()
+    workers = section_workers(prep, workers, fork=fork)
     results: list[SectionResult] = []
     if workers == 1 or len(rows) < 4:
         solver = build_solver(prep)
@@ -388,27 +411,47 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
             if on_section_done:
                 on_section_done(i + 1, len(rows), results[-1])
         return _with_stress(prep, results, lambda items: [_stress_one(prep, *it) for it in items])
-    # spawn, not fork: a forked child can inherit locks held by BLAS/solver threads and
-    # hang. The prepared run (the chosen rows only) is pickled once per worker. The solver
-    # is built once here first, so that bad parameters raise in the parent.
-    build_solver(prep)
+    # Forked workers when no other thread runs here (fork_is_safe: a forked child can
+    # inherit a lock held by another thread and hang), else spawned ones, to which the
+    # prepared run (the chosen rows only) is pickled once each. The solver is built here
+    # first, so that bad parameters raise in the parent (and a forked worker inherits K).
+    _WORKER.update(prep=prep, solver=build_solver(prep))
     chunk = max(1, min(4, len(rows) // (workers * 8)))
-    with process_pool(workers, _worker_init, (prep,)) as pool:
-        for i, res in enumerate(pool.imap(_worker_solve, rows, chunksize=chunk)):
-            results.append(res)
-            if on_section_done:
-                on_section_done(i + 1, len(rows), res)
-        # the stresses in the same workers, in parallel (pressures go out, maxima come back)
-        return _with_stress(prep, results,
-                            lambda items: list(pool.imap(_worker_stress, items, chunksize=chunk)))
+    thread = None
+    try:
+        with process_pool(workers, _worker_init, (prep,), fork=fork) as pool:
+            solved = pool.imap(_worker_solve, rows, chunksize=chunk)  # (forks the workers)
+            if meanwhile is not None:  # only now: the workers are forked
+                import threading
+
+                # not a daemon: an interrupted run's exit waits for it (a daemon thread
+                # frozen mid-import at shutdown can hold a lock the exit needs: a hang)
+                thread = threading.Thread(target=meanwhile, name="roughcontact-meanwhile")
+                thread.start()
+            for i, res in enumerate(solved):
+                results.append(res)
+                if on_section_done:
+                    on_section_done(i + 1, len(rows), res)
+            # the stresses in the same workers, in parallel (pressures go out, maxima back)
+            out = _with_stress(prep, results,
+                               lambda items: list(pool.imap(_worker_stress, items,
+                                                            chunksize=chunk)))
+    finally:
+        _WORKER.clear()
+    if thread is not None:
+        thread.join()
+    return out
 
 
 def run(path, cfg: RunConfig, *, on_section_done=None, command_line: str | None = None,
         prepared: PreparedRun | None = None) -> RunResult:
     """Read, solve every chosen section, and build the result dataset (not written)."""
+    from roughcli.io.output import import_writer
+
     prep = prepared or prepare(path, cfg)
+    # with worker processes, this process imports xarray & co. while they solve
     sections = solve_sections(prep, workers=cfg.solver.workers,
-                              on_section_done=on_section_done)
+                              on_section_done=on_section_done, meanwhile=import_writer)
     x = section_x(prep.heightmap.nx, prep.heightmap.dx)
     attrs = run_attrs(prep, command_line) | edge_attrs(sections)
     if sections and "grid_depth" in sections[0].stress:

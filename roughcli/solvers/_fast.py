@@ -44,7 +44,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from roughcli.contact.kernel import InfluenceOperator, influence_column
@@ -102,7 +101,7 @@ class _Grid:
         if self.periodic:
             self.mp = n
         else:
-            self.mp = s * scipy.fft.next_fast_len(-(-n // s), real=True)
+            self.mp = s * _next_smooth(-(-n // s))
         k = 2.0 * math.pi * np.fft.rfftfreq(self.mp, d=h)
         w = operator.contact_modulus / 4.0 * (2.0 / h) * np.abs(np.sin(0.5 * k * h))
         if w.size > 1:
@@ -112,7 +111,7 @@ class _Grid:
         self.precond_symbol = w
         self.deflate = n >= _DEFLATE_MIN and self.mp % s == 0
         if self.deflate:
-            self.precond_column = scipy.fft.irfft(w, n=self.mp)
+            self.precond_column = np.fft.irfft(w, n=self.mp)
             self.k_column = self.column if self.periodic else influence_column(
                 n + 4 * s, h, operator.contact_modulus, operator.reference_length)
 
@@ -124,13 +123,32 @@ class _Grid:
         """Entries of the preconditioner's circulant for integer lags."""
         return self.precond_column[lag % self.mp]
 
+    # numpy.fft, not scipy.fft: numpy's pocketfft gives the same bits without scipy.fft's
+    # backend dispatch (~7 of the ~35 us of a 1404-point product; benchmarks/bench_startup.py)
     def matvec(self, p: np.ndarray) -> np.ndarray:
         m = self.m
-        return scipy.fft.irfft(self.spectrum * scipy.fft.rfft(p, n=m), n=m)[: self.n]
+        return np.fft.irfft(self.spectrum * np.fft.rfft(p, n=m), n=m)[: self.n]
 
     def precond(self, r: np.ndarray) -> np.ndarray:
         mp = self.mp
-        return scipy.fft.irfft(self.precond_symbol * scipy.fft.rfft(r, n=mp), n=mp)[: self.n]
+        return np.fft.irfft(self.precond_symbol * np.fft.rfft(r, n=mp), n=mp)[: self.n]
+
+
+def _next_smooth(n: int) -> int:
+    """Smallest 5-smooth number (2^a 3^b 5^c) >= n: ``scipy.fft.next_fast_len(n,
+    real=True)`` without importing scipy.fft (~0.05 s of the start-up)."""
+    best = 1 << max(int(n) - 1, 0).bit_length()  # the next power of two
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 class FastBackend:

@@ -1,0 +1,188 @@
+"""Start-up and per-command overhead (issue 22): what makes the map command fast must not
+change its numbers, and must not break dask users.
+
+- the fast solver's FFT products and its preconditioner size, computed without scipy.fft,
+  against scipy.fft (an independent implementation of the same transforms);
+- forked section workers give the same bits as one process, and are used only when no
+  other thread runs;
+- xarray does not import dask.array for our numpy-backed results, and dask-backed data
+  in the same process is still recognised (inside the block and after it).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+import scipy.fft
+from conftest import REPO, SAMPLE_DATA
+
+from roughcli.config import build_from_options
+from roughcli.contact.kernel import InfluenceOperator
+from roughcli.runs import pipeline
+from roughcli.runs.executors import fork_is_safe
+from roughcli.solvers._fast import FastBackend
+
+LINER = SAMPLE_DATA / "liner.h5"
+CONFIG = REPO / "configs" / "paper-liner.toml"
+
+
+# --- the fast solver without scipy.fft ---------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 7, 96, 351, 702, 1000, 4097, 65537])
+def test_preconditioner_size_is_scipy_next_fast_len(n):
+    """mp = s x next_fast_len(ceil(n / s), real=True), as with scipy.fft."""
+    grid = FastBackend(InfluenceOperator(n, 0.001, 2.3e5), tol=1e-9, max_iter=None)._levels[0]
+    s = grid.block
+    assert grid.mp == s * scipy.fft.next_fast_len(-(-n // s), real=True)
+
+
+@pytest.mark.parametrize("boundary, n", [("free", 702), ("free", 351), ("free", 97),
+                                         ("periodic", 512)])
+def test_fft_products_match_scipy_fft(boundary, n):
+    """K p and the preconditioner product by numpy.fft equal scipy.fft's, to the bit
+    (the same pocketfft; the solver's answers are therefore unchanged)."""
+    op = InfluenceOperator(n, 0.00137, 2.3e5, 1.0, boundary)
+    grid = FastBackend(op, tol=1e-9, max_iter=None)._levels[0]
+    p = np.random.default_rng(3).random(n)
+    m = op.fft_size
+    np.testing.assert_array_equal(
+        grid.matvec(p), scipy.fft.irfft(grid.spectrum * scipy.fft.rfft(p, n=m), n=m)[:n])
+    np.testing.assert_array_equal(
+        op.matvec(p), scipy.fft.irfft(op.spectrum * scipy.fft.rfft(p, n=m), n=m)[:n])
+    mp = grid.mp
+    np.testing.assert_array_equal(
+        grid.precond(p),
+        scipy.fft.irfft(grid.precond_symbol * scipy.fft.rfft(p, n=mp), n=mp)[:n])
+
+
+# --- forked section workers ----------------------------------------------------------------
+
+def _liner(every: int | None, **options):
+    """The liner map's sections, every ``every``-th row (None: all 702)."""
+    cfg = build_from_options(CONFIG, command="solve", fields=True, every=every,
+                             all_sections=every is None, **options)
+    return pipeline.prepare(LINER, cfg)
+
+
+def test_forked_workers_give_the_bits_of_one_process():
+    prep = _liner(25)  # 29 sections of 702 points
+    assert fork_is_safe()  # pytest runs no other thread here: the pool forks
+    one = pipeline.solve_sections(prep, workers=1)
+    two = pipeline.solve_sections(prep, workers=2)
+    assert len(one) == len(two) == prep.rows.size
+    for a, b in zip(one, two, strict=True):
+        assert (a.row, a.status, a.iterations) == (b.row, b.status, b.iterations)
+        assert a.force == b.force and a.g0 == b.g0 and a.max_pressure == b.max_pressure
+        for name in ("pressure", "final_gap", "displacement"):
+            np.testing.assert_array_equal(a.arrays[name], b.arrays[name])
+
+
+def test_map_size_jobs_fork_by_default_and_small_ones_stay_in_process():
+    prep = _liner(25)  # 29 x 702 = 20 358 nodes
+    assert pipeline.section_workers(prep, None, fork=True) == 1
+    whole = _liner(None)  # every row: 702 x 702 nodes, the map command
+    assert whole.rows.size * whole.heightmap.nx > pipeline.FAST_FORK_POINTS
+    assert pipeline.section_workers(whole, None, fork=True) == min(pipeline.default_workers(),
+                                                                   702)
+    # spawned workers cost ~0.5 s each: the map stays in one process, as before
+    assert pipeline.section_workers(whole, None, fork=False) == 1
+    assert pipeline.section_workers(whole, 3, fork=False) == 3
+
+
+def test_no_fork_while_another_thread_runs():
+    assert fork_is_safe()
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not fork_is_safe()  # a lock that thread holds would be copied locked
+    finally:
+        stop.set()
+        other.join()
+    assert fork_is_safe()
+
+
+def test_meanwhile_runs_in_a_thread_only_beside_workers():
+    prep = _liner(25)
+    seen = []
+
+    def meanwhile():
+        seen.append(threading.current_thread() is not threading.main_thread())
+
+    pipeline.solve_sections(prep, workers=1, meanwhile=meanwhile)
+    assert seen == []  # in-process solves: it would only compete for the interpreter
+    pipeline.solve_sections(prep, workers=2, meanwhile=meanwhile)
+    assert seen == [True]
+
+
+# --- xarray without dask.array ------------------------------------------------------------
+
+_MAP_COMMAND = """
+import sys
+sys.argv = ["roughcontact", "solve", {liner!r}, "--config", {config!r}, "--every", "5",
+            "-o", {out!r}, "-q"]
+from roughcli.cli._app import main
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print("dask.array" in sys.modules)
+"""
+
+
+def _run(code: str) -> str:
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=REPO, env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed: nothing to avoid")
+def test_the_map_command_does_not_import_dask_array(tmp_path):
+    out = _run(_MAP_COMMAND.format(liner=str(LINER), config=str(CONFIG),
+                                   out=str(tmp_path / "m.nc")))
+    assert out.split() == ["False"]
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "m.nc", engine="h5netcdf") as ds:
+        assert ds.sizes["section"] == 141  # written, and readable
+        assert set(ds.status_message.values) == {"converged"}
+
+
+_DASK_AFTER = """
+import numpy as np, xarray as xr
+from roughcli.results.lazy_dask import no_dask_import
+with no_dask_import():
+    xr.Dataset({"a": ("x", np.zeros(3))})  # answered without dask.array
+    import dask.array as da
+    masked = da.ma.masked_equal(da.arange(4, chunks=2), 2)
+    v = xr.Variable("x", masked)  # a masked dask array: xarray fills the mask with NaN
+    print(np.isnan(v.values).tolist(), v.chunks)
+    print("dask.array<" in repr(xr.Dataset({"b": ("x", da.zeros(4, chunks=2))})))
+v = xr.Variable("x", da.ma.masked_equal(da.arange(4, chunks=2), 1))
+print(np.isnan(v.values).tolist(), v.chunks)
+"""
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed")
+def test_dask_arrays_are_still_dask_arrays_inside_and_after_the_block():
+    lines = _run(_DASK_AFTER).splitlines()
+    assert lines == ["[False, False, True, False] ((2, 2),)", "True",
+                     "[False, True, False, False] ((2, 2),)"]
+
+
+def test_the_block_leaves_xarrays_cache_as_it_was():
+    from xarray.namedarray import pycompat
+
+    from roughcli.results.lazy_dask import no_dask_import
+
+    before = dict(pycompat._cached_duck_array_modules)
+    with no_dask_import():
+        pass
+    assert pycompat._cached_duck_array_modules == before
