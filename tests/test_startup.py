@@ -177,12 +177,20 @@ def test_dask_arrays_are_still_dask_arrays_inside_and_after_the_block():
                      "[False, True, False, False] ((2, 2),)"]
 
 
+_CACHE_AFTER = """
+import sys
+import xarray as xr
+from xarray.namedarray import pycompat
+from roughcli.results.lazy_dask import no_dask_import
+with no_dask_import():
+    xr.Variable("x", [1.0, 2.0])
+    inside = "dask" in pycompat._cached_duck_array_modules
+print(inside, "dask" in pycompat._cached_duck_array_modules, "dask.array" in sys.modules)
+print(pycompat.array_type("dask")[0].__module__)  # xarray's own answer again: the import
+"""
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed")
 def test_the_block_leaves_xarrays_cache_as_it_was():
-    from xarray.namedarray import pycompat
-
-    from roughcli.results.lazy_dask import no_dask_import
-
-    before = dict(pycompat._cached_duck_array_modules)
-    with no_dask_import():
-        pass
-    assert pycompat._cached_duck_array_modules == before
+    assert _run(_CACHE_AFTER).splitlines() == ["True False False", "dask.array.core"]
