@@ -76,18 +76,37 @@ def _commands(out: Path):
                                               "--overwrite"],
         "12-step sweep (12 x 702)": ["sweep", *common, "--loads", "1:50:log12",
                                      "-o", str(out / "s.nc"), "--overwrite"],
+        AREAL: ["solve", str(SAMPLE), "--config", str(CONFIG), "--areal", "--mean-pressure",
+                "10", "--fields", "-q", "-o", str(out / "a.nc"), "--overwrite"],
     }
 
 
+AREAL = "areal command (702 x 702, --fields)"
+
+
+def _solve_time(path: Path) -> float:
+    """The areal solve's own wall time, as the result file records it [s]."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return float(f["solve_time"][()])
+
+
 def _phases():
-    """(label, wall, CPU) of the map command's phases, in this process, this tree."""
+    """(label, wall, CPU) of the map command's phases, in this process, this tree.
+
+    The same calls as ``solve``: after reading, the sections go to forked workers while
+    this process imports what the result file needs (``import_writer``), so that row is
+    the solve and those imports together; the in-process solve of the same sections is
+    timed first, for reference (it is not part of the command's total).
+    """
     out = []
     c0, w0 = time.process_time(), time.perf_counter()
 
-    def mark(label):
+    def mark(label, counted=True):
         nonlocal c0, w0
         c, w = time.process_time(), time.perf_counter()
-        out.append((label, w - w0, c - c0))
+        out.append((label, w - w0, c - c0, counted))
         c0, w0 = c, w
 
     import roughcli.cli  # noqa: F401
@@ -95,64 +114,100 @@ def _phases():
     mark("CLI import (typer, the commands)")
     import numpy  # noqa: F401
     mark("numpy")
-    import scipy.fft  # noqa: F401
-    import scipy.linalg  # noqa: F401
-    mark("scipy.fft, scipy.linalg")
     from roughcli.runs import pipeline
     mark("roughcli pipeline modules")
     cfg = build_from_options(CONFIG, command="solve", all_sections=True)
     prep = pipeline.prepare(SAMPLE, cfg)
     mark("read + level + form (prepare)")
-    sections = pipeline.solve_sections(prep, workers=1)
-    mark(f"solve {len(sections)} sections (1 process)")
-    import xarray
-    mark("import xarray (pandas)")
-    xarray.Variable("x", numpy.zeros(3))
-    mark("first xarray Variable (imports dask if installed)")
+    pipeline.build_solver(prep)
+    mark("the solver's modules (scipy's LAPACK) and K")
+    from roughcli.runs.executors import fork_is_safe
+    workers = pipeline.section_workers(prep, None, fork=fork_is_safe())
+    pipeline.solve_sections(prep, workers=1)
+    mark(f"(reference: the {prep.rows.size} solves in this process)", counted=False)
+    from roughcli.io.output import import_writer
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    sections = pipeline.solve_sections(prep, workers=workers, meanwhile=import_writer)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    mark(f"solve {len(sections)} sections on {workers} forked workers; meanwhile import "
+         "xarray, pandas, h5netcdf (this process's CPU)")
+    child_cpu = (after.ru_utime - children.ru_utime) + (after.ru_stime - children.ru_stime)
+    out.append(("   ... the workers' CPU", 0.0, child_cpu, True))
     from roughcli.contact.gap import section_x
     from roughcli.results.sections import to_dataset
     ds = to_dataset(sections, section_x(prep.heightmap.nx, prep.heightmap.dx),
                     pipeline.run_attrs(prep, "bench"))
-    mark("result dataset")
+    mark("result dataset (xarray, no dask.array import)")
     from roughcli.io.output import write_netcdf
     with tempfile.TemporaryDirectory() as tmp:
         write_netcdf(ds, Path(tmp) / "m.nc", overwrite=True)
     mark("NetCDF write (h5netcdf)")
+    import sys as _sys
+    out.append((f"   (dask.array imported: {'dask.array' in _sys.modules})", 0.0, 0.0, False))
     return out
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--against", type=Path, default=Path("/work/main"),
-                        help="the other checkout (default /work/main, the previous commit)")
+    parser.add_argument("--code", "--against", dest="code", type=Path,
+                        default=Path("/work/main"),
+                        help="the other checkout, printed as 'previous' (default /work/main, "
+                             "the previous commit)")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-sweep", action="store_true")
+    parser.add_argument("--no-areal", action="store_true")
+    parser.add_argument("--only", choices=["help", "map", "sweep", "areal"],
+                        help="one command only (and no phases)")
     parser.add_argument("--phases-only", action="store_true")
     args = parser.parse_args(argv)
     if args.phases_only:
         _print_phases()
         return 0
-    trees = {"this tree": ROOT, "previous": args.against.resolve()}
+    trees = {"this tree": ROOT, "previous": args.code.resolve()}
     print(f"# load average {os.getloadavg()[0]:.1f}; median of {args.repeat}; "
           f"previous = {trees['previous']}")
     print(f"{'command':36s} {'tree':>10s} {'wall [s]':>9s} {'CPU [s]':>8s}")
+    areal_rows = []
     with tempfile.TemporaryDirectory() as tmp:
         commands = _commands(Path(tmp))
+        keys = {"help": "--help", "map": "map command (solve, 702 sections)",
+                "sweep": "12-step sweep (12 x 702)", "areal": AREAL}
+        if args.only:
+            commands = {keys[args.only]: commands[keys[args.only]]}
         if args.no_sweep:
-            commands.pop("12-step sweep (12 x 702)")
+            commands.pop(keys["sweep"], None)
+        if args.no_areal:
+            commands.pop(AREAL, None)
         for label, cmd in commands.items():
             times = {k: [] for k in trees}
+            solves = {k: [] for k in trees}
             for tree in trees.values():  # warm-up: writes the byte-code cache
                 _timed(tree, cmd)
             for _ in range(args.repeat):
                 for k, tree in trees.items():  # interleaved
                     times[k].append(_timed(tree, cmd))
+                    if label == AREAL:
+                        solves[k].append(_solve_time(Path(cmd[-2])))
             for k in trees:
                 wall = statistics.median(t[0] for t in times[k])
                 cpu = statistics.median(t[1] for t in times[k])
                 print(f"{label:36s} {k:>10s} {wall:>9.2f} {cpu:>8.2f}", flush=True)
+                if label == AREAL:
+                    # per run: the process's wall time minus the solve's (its solve_time)
+                    outside = [t[0] - st for t, st in zip(times[k], solves[k], strict=True)]
+                    areal_rows.append((k, statistics.median(solves[k]),
+                                       statistics.median(outside),
+                                       statistics.median(o / st for o, st in
+                                                         zip(outside, solves[k], strict=True))))
+    if areal_rows:
+        print(f"\n{'areal command':36s} {'tree':>10s} {'solve [s]':>9s} {'outside':>8s} "
+              f"{'outside/solve':>13s}")
+        for k, solve, outside, share in areal_rows:
+            print(f"{'  (wall; solve = its solve_time)':36s} {k:>10s} {solve:>9.2f} "
+                  f"{outside:>8.2f} {share:>12.0%}")
     print(f"# load average {os.getloadavg()[0]:.1f}")
-    _print_phases()
+    if not args.only:
+        _print_phases()
     return 0
 
 
@@ -169,12 +224,15 @@ if __name__ == "__main__":
     if sys.argv[1:] == ["--phases-child"]:
         sys.path.insert(0, str(ROOT))
         rows = _phases()
-        total_w, total_c = sum(r[1] for r in rows), sum(r[2] for r in rows)
-        print(f"\nthe map command, phase by phase (this tree, one process; load average "
-              f"{os.getloadavg()[0]:.1f})")
-        print(f"{'phase':52s} {'wall [s]':>9s} {'CPU [s]':>8s} {'CPU %':>6s}")
-        for label, w, c in rows:
-            print(f"{label:52s} {w:>9.3f} {c:>8.3f} {100 * c / total_c:>5.0f}%")
-        print(f"{'total (after the interpreter start)':52s} {total_w:>9.3f} {total_c:>8.3f}")
+        total_w = sum(r[1] for r in rows if r[3])
+        total_c = sum(r[2] for r in rows if r[3])
+        print(f"\nthe map command, phase by phase (this tree, one process and its workers; "
+              f"load average {os.getloadavg()[0]:.1f})")
+        print(f"{'phase':86s} {'wall [s]':>9s} {'CPU [s]':>8s} {'CPU %':>6s}")
+        for label, w, c, counted in rows:
+            share = f"{100 * c / total_c:>5.0f}%" if counted else ""
+            print(f"{label:86s} {w:>9.3f} {c:>8.3f} {share:>6s}")
+        print(f"{'total (after the interpreter start; CPU with the workers)':86s} "
+              f"{total_w:>9.3f} {total_c:>8.3f}")
         raise SystemExit(0)
     raise SystemExit(main())

@@ -93,6 +93,12 @@ def test_map_size_jobs_fork_by_default_and_small_ones_stay_in_process():
     assert pipeline.section_workers(whole, 3, fork=False) == 3
 
 
+def test_only_the_fast_solver_forks():
+    assert pipeline.forks_workers(_liner(25))
+    # a Clarabel worker forked after an in-process Clarabel solve hung in its first solve
+    assert not pipeline.forks_workers(_liner(25, solver="clarabel"))
+
+
 def test_no_fork_while_another_thread_runs():
     assert fork_is_safe()
     stop = threading.Event()

@@ -179,7 +179,10 @@ class ArealResult:
                                  ("section_row_line_load", line),
                                  ("section_force_ratio", ratio)):
                 data_vars[name] = ("section", values, _attrs(name))
-        return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self.attrs))
+        from roughcli.results.lazy_dask import no_dask_import
+
+        with no_dask_import():  # numpy arrays only: no dask.array import for the check
+            return xr.Dataset(data_vars=data_vars, coords=coords, attrs=dict(self.attrs))
 
 
 def areal_result(solution: ContactSolution, x, y, dx: float, dy: float,

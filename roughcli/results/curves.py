@@ -260,7 +260,10 @@ def areal_sweep_dataset(steps, records: list[dict], *, control: str, fd: np.ndar
     data["rms_slope"] = ((), float(rms_slope), _attrs("rms_slope", table))
     data["kappa"] = ((), float(kappa), _attrs("kappa", table))
     data["kappa_points"] = ((), np.int64(kappa_points), _attrs("kappa_points", table))
-    return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy arrays only: no dask.array import for the check
+        return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
 
 
 def is_areal_sweep(ds) -> bool:
@@ -318,7 +321,10 @@ def sweep_dataset(rows, ys, steps, sections: list[dict], *, control: str, attrs:
         dtype = np.int64 if name == "kappa_points" else float
         data[name] = ("section", np.array([s[name] for s in sections], dtype=dtype),
                       _attrs(name))
-    return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy arrays only: no dask.array import for the check
+        return xr.Dataset(data_vars=data, coords=coords, attrs=attrs)
 
 
 def is_sweep(ds) -> bool:

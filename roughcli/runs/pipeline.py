@@ -38,6 +38,7 @@ from roughcli.results.sections import (
     section_result,
     to_dataset,
 )
+from roughcli.runs.background import in_background
 from roughcli.runs.executors import fork_is_safe, process_pool
 from roughcli.solvers import SKIPPED, make_solver
 from roughcli.surface import form as form_module
@@ -48,7 +49,8 @@ from roughcli.surface.sections import SectionChoice, choose_rows
 
 __all__ = ["PreparedRun", "prepare", "solve_sections", "run", "RunResult", "file_sha256",
            "build_solver", "section_inputs", "sections_memory", "check_request",
-           "check_pass", "MAX_PASS_POINTS", "run_attrs", "edge_attrs"]
+           "check_pass", "MAX_PASS_POINTS", "run_attrs", "edge_attrs", "forks_workers",
+           "section_workers", "FAST_FORK_POINTS", "FAST_SERIAL_POINTS"]
 
 #: Process baseline of a CLI solve: Python, numpy, scipy, xarray, h5py [MiB].
 MEMORY_BASE_MIB = 200.0
@@ -374,6 +376,18 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
+def forks_workers(prep: PreparedRun) -> bool:
+    """Whether the section pool of ``prep`` forks its workers (else it spawns them).
+
+    Only for the fast solver (numpy, and scipy's LAPACK through OpenBLAS, which quiesces
+    its threads at fork) and when :func:`roughcli.runs.executors.fork_is_safe`. Never
+    for Clarabel: a worker forked from a process that had run Clarabel before hung in
+    its first solve (a lock of its native thread pool copied locked; seen in
+    ``tests/test_solve_cli.py`` after the single-section Clarabel tests).
+    """
+    return prep.config.solver.name == "fast" and fork_is_safe()
+
+
 def section_workers(prep: PreparedRun, workers: int | None, *, fork: bool) -> int:
     """Processes for the sections of ``prep``: ``workers``, or by default every core,
     except fast-solver jobs too small to repay starting the workers (below
@@ -401,7 +415,7 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
     (it would only compete with the solve for the interpreter).
     """
     rows = [int(k) for k in prep.rows]
-    fork = fork_is_safe()
+    fork = forks_workers(prep)
     workers = section_workers(prep, workers, fork=fork)
     results: list[SectionResult] = []
     if workers == 1 or len(rows) < 4:
@@ -411,36 +425,27 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
             if on_section_done:
                 on_section_done(i + 1, len(rows), results[-1])
         return _with_stress(prep, results, lambda items: [_stress_one(prep, *it) for it in items])
-    # Forked workers when no other thread runs here (fork_is_safe: a forked child can
-    # inherit a lock held by another thread and hang), else spawned ones, to which the
-    # prepared run (the chosen rows only) is pickled once each. The solver is built here
-    # first, so that bad parameters raise in the parent (and a forked worker inherits K).
+    # Forked workers for the fast solver when no other thread runs here (forks_workers:
+    # a forked child can inherit a lock held by another thread and hang), else spawned
+    # ones, to which the prepared run (the chosen rows only) is pickled once each. The
+    # solver is built here first, so that bad parameters raise in the parent (and a
+    # forked worker inherits K).
     _WORKER.update(prep=prep, solver=build_solver(prep))
     chunk = max(1, min(4, len(rows) // (workers * 8)))
-    thread = None
     try:
         with process_pool(workers, _worker_init, (prep,), fork=fork) as pool:
             solved = pool.imap(_worker_solve, rows, chunksize=chunk)  # (forks the workers)
-            if meanwhile is not None:  # only now: the workers are forked
-                import threading
-
-                # not a daemon: an interrupted run's exit waits for it (a daemon thread
-                # frozen mid-import at shutdown can hold a lock the exit needs: a hang)
-                thread = threading.Thread(target=meanwhile, name="roughcontact-meanwhile")
-                thread.start()
-            for i, res in enumerate(solved):
-                results.append(res)
-                if on_section_done:
-                    on_section_done(i + 1, len(rows), res)
+            with in_background(meanwhile, name="roughcontact-meanwhile"):  # after the fork
+                for i, res in enumerate(solved):
+                    results.append(res)
+                    if on_section_done:
+                        on_section_done(i + 1, len(rows), res)
             # the stresses in the same workers, in parallel (pressures go out, maxima back)
-            out = _with_stress(prep, results,
-                               lambda items: list(pool.imap(_worker_stress, items,
-                                                            chunksize=chunk)))
+            return _with_stress(prep, results,
+                                lambda items: list(pool.imap(_worker_stress, items,
+                                                             chunksize=chunk)))
     finally:
         _WORKER.clear()
-    if thread is not None:
-        thread.join()
-    return out
 
 
 def run(path, cfg: RunConfig, *, on_section_done=None, command_line: str | None = None,

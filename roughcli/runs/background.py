@@ -1,0 +1,36 @@
+"""Work done in a thread of this process while the main thread computes.
+
+Used for imports only (:func:`roughcli.io.output.import_writer`): the result file needs
+xarray, pandas and h5netcdf (~0.45 s of CPU), which can load on the second core while
+the first solves. The areal solve spends most of its time inside numpy's FFTs and array
+operations, which release the interpreter lock, so an import beside it really runs in
+parallel; beside the in-process section solves (small arrays, mostly Python) it would
+only compete, so :func:`roughcli.runs.pipeline.solve_sections` runs it beside worker
+processes only.
+
+The thread is not a daemon: an interrupted run's exit waits for it (well under a second)
+rather than freezing it mid-import, where it could hold a lock the exit needs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+
+__all__ = ["in_background"]
+
+
+@contextlib.contextmanager
+def in_background(fn, *, name: str = "roughcontact-background"):
+    """Run ``fn()`` in a thread beside the block; wait for it when the block ends.
+
+    ``fn`` must not raise (an import helper catches its own errors and leaves them to
+    the import that needs the module); None runs nothing.
+    """
+    if fn is None:
+        yield
+        return
+    thread = threading.Thread(target=fn, name=name)
+    thread.start()
+    yield  # on an exception (an interrupt) not waited for here: the exit waits for it
+    thread.join()
