@@ -1,27 +1,47 @@
 """Start-up and whole-command times: this tree against another checkout (the previous commit).
 
-    python benchmarks/bench_startup.py [--against /work/main] [--repeat 3] [--no-sweep]
+    python benchmarks/bench_startup.py [--code /work/main] [--repeat 3] [--no-sweep]
+        [--no-areal] [--only help|map|sweep|areal] [--phases-only]
 
 Every row is a fresh process (``python -m roughcli ...`` with ``PYTHONPATH`` set to the
 tree measured), the two trees interleaved run by run so that both see the same load; each
 cell is the median over ``--repeat`` runs of the wall time and of the CPU time (user +
-system of the process and of the children it waited for: a spawn pool's workers count),
+system of the process and of the children it waited for: pool workers count),
 after one warm-up run per tree that writes the byte-code cache (an installed package has
 its .pyc files; this environment's PYTHONDONTWRITEBYTECODE is dropped for the children).
-The machine is shared by other jobs, so CPU is the number to compare; wall follows the
-load (the load average is printed).
+The machine is shared by other jobs: wall time follows the load (printed); with both
+cores busy elsewhere, the map command's two workers find no free core and cost ~0.25 s
+of CPU more than one process (fork, pickling, the pool's threads).
 
 - ``--help``: interpreter, typer and the CLI's own modules (no numerics);
 - the map command: ``solve sample_data/liner.h5 --config configs/paper-liner.toml
   --all-sections -q`` (702 sections, no fields, the NetCDF written);
 - the 12-step section sweep: ``sweep ... --all-sections --loads 1:50:log12 -q`` (12 x 702
-  solves, the default workers).
+  solves, the default workers);
+- the areal command: ``solve ... --areal --mean-pressure 10 --fields`` on the 702 x 702
+  map, with the areal solve's own wall time (``solve_time`` of the file) and the rest of
+  the process's wall time beside it (issue 22: under 20 % of the solve).
 
-Then, for this tree, where the map command's time goes, phase by phase in one process (the
-same calls as ``solve``): the CLI import, numpy, scipy, the pipeline's modules, reading
-and form removal, the 702 solves, xarray's import, the first Dataset (xarray then imports
-dask when it is installed, for its duck-array check), the rest of the result dataset and
-the NetCDF write.
+Then, for this tree, where the map command's time goes, phase by phase in one process
+(the same calls as ``solve``): the CLI import, numpy, the pipeline's modules, reading and
+form removal, the solver's modules (scipy's LAPACK) and K, the 702 solves on forked
+workers while this process imports what the file needs (xarray, pandas, h5netcdf; the
+in-process solve of the same sections is timed first, for reference), the result
+dataset (no dask.array import: ``roughcli/results/lazy_dask.py``) and the NetCDF write.
+``python /work/main/benchmarks/bench_startup.py --phases-only`` prints the previous
+commit's phases (serial, with xarray's dask.array import as its own row).
+
+Where the map command's CPU went, before (main at 319ef39) and after (this change), from
+``--phases-only`` of each at load average ~4 (CPU [s]; the README has the final run):
+
+    phase                                  before   after
+    CLI import, numpy, pipeline modules     0.19    0.22
+    scipy (fft + linalg / LAPACK only)      0.27    0.20
+    read + level + form                     0.16    0.22
+    702 solves                              1.18    1.24 + 0.12 in the parent, on 2 cores
+    xarray + pandas import                  0.32    0.55 beside the solves (h5netcdf, dask)
+    xarray's first Variable (dask.array)    0.25    0
+    dataset + NetCDF write                  0.08    0.14
 """
 
 from __future__ import annotations

@@ -371,8 +371,17 @@ class ForkedPool:
             initializer=pool_initializer, initargs=(initializer, initargs))
 
     def imap(self, fn, items, chunksize: int = 1):
-        with held_signals(tracker=False):  # the first submit forks every worker
-            return self.executor.map(fn, items, chunksize=chunksize)
+        import gc
+
+        # gc.freeze: the objects that exist now are never scanned by the workers' garbage
+        # collections, whose writes to every object's header would copy the pages they
+        # share with this process (the usual fork recipe of the gc module's docs)
+        gc.freeze()
+        try:
+            with held_signals(tracker=False):  # the first submit forks every worker
+                return self.executor.map(fn, items, chunksize=chunksize)
+        finally:
+            gc.unfreeze()
 
     def abort(self) -> None:
         """End the workers now (an interrupt): running tasks are not waited for."""

@@ -548,9 +548,9 @@ def _initial_sets(gap, g0, fh, p_start, hard, k00):
 def _residual(e, active, plastic) -> float:
     """Largest violated gap condition [mm]: |e| on A, penetration on I, opening on P."""
     free = ~active & ~plastic
-    return max(float(np.max(np.abs(e[active]))) if active.any() else 0.0,
-               float(max(0.0, np.max(np.where(free, -e, 0.0)))),
-               float(max(0.0, np.max(e[plastic]))) if plastic.any() else 0.0)
+    return max(float(np.abs(e[active]).max()) if active.any() else 0.0,
+               float(max(0.0, np.where(free, -e, 0.0).max())),
+               float(max(0.0, e[plastic].max())) if plastic.any() else 0.0)
 
 
 def _break_cycle(viol: _Violations, p, e, hard, k00, cycles: int):
@@ -643,9 +643,12 @@ def _local_guess(gap, fh, k00):
 
 
 def _scale(g0, gap) -> float:
+    # array methods, not np.max/np.min: the same reductions without numpy's Python-level
+    # dispatch (~1.5 us a call, ~11 000 calls for the liner's 702 sections)
     g = g0 + gap
-    depth = float(np.max(-g))
-    return depth if depth > 0 else max(float(np.max(g) - np.min(g)), np.finfo(float).tiny)
+    low = float(g.min())
+    depth = -low  # = max(-g), exactly
+    return depth if depth > 0 else max(float(g.max()) - low, np.finfo(float).tiny)
 
 
 def _dense_solve(grid: _Grid, gap, g0, fh, idx):
