@@ -275,20 +275,18 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     on_iteration : callable(step, max_iter, residual), optional
         Passed to :func:`~roughcli.solvers.areal.solve_areal` (progress of the areal solve).
     """
-    from roughcli.io.output import import_writer
-    from roughcli.runs.background import in_background
     from roughcli.solvers.areal import solve_areal
 
     cfg = prep.base.config
     hm = prep.base.heightmap
-    # the result file's imports load beside the solve (numpy's FFTs release the GIL)
-    with in_background(import_writer):
-        op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus,
-                           prep.boundary)
-        solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
-                               hardness=cfg.body1.hardness,  # None until [body1] hardness
-                               tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
-                               on_iteration=on_iteration)
+    # (not overlapped with the result file's imports in a thread: measured with
+    # benchmarks/bench_startup.py, the import thread's hold on the interpreter lock slowed
+    # the solve by more than the import took; README "Speed")
+    op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
+    solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
+                           hardness=cfg.body1.hardness,  # None until [body1] hardness exists
+                           tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
+                           on_iteration=on_iteration)
     total = 1 + int(prep.section_rows.size)
     if on_step_done:
         on_step_done(1, total, solution)

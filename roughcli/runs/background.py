@@ -1,12 +1,12 @@
 """Work done in a thread of this process while the main thread computes.
 
 Used for imports only (:func:`roughcli.io.output.import_writer`): the result file needs
-xarray, pandas and h5netcdf (~0.45 s of CPU), which can load on the second core while
-the first solves. The areal solve spends most of its time inside numpy's FFTs and array
-operations, which release the interpreter lock, so an import beside it really runs in
-parallel; beside the in-process section solves (small arrays, mostly Python) it would
-only compete, so :func:`roughcli.runs.pipeline.solve_sections` runs it beside worker
-processes only.
+xarray, pandas and h5netcdf (~0.5 s of CPU), which load in this process while worker
+processes solve (the main thread only waits for their results then). An import is
+Python code that holds the interpreter lock, so beside a solve in this same process it
+only competes: measured beside the areal solve (``benchmarks/bench_startup.py``, the
+areal row) it slowed the solve by more than the import took, so only
+:func:`roughcli.runs.pipeline.solve_sections` uses it, beside worker processes.
 
 The thread is not a daemon: an interrupted run's exit waits for it (well under a second)
 rather than freezing it mid-import, where it could hold a lock the exit needs.
