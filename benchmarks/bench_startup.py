@@ -31,17 +31,26 @@ dataset (no dask.array import: ``roughcli/results/lazy_dask.py``) and the NetCDF
 ``python /work/main/benchmarks/bench_startup.py --phases-only`` prints the previous
 commit's phases (serial, with xarray's dask.array import as its own row).
 
-Where the map command's CPU went, before (main at 319ef39) and after (this change), from
-``--phases-only`` of each at load average ~4 (CPU [s]; the README has the final run):
+Where the map command's time went, before (main at 319ef39, ``python
+/work/main/benchmarks/bench_startup.py --phases-only``) and after (this tree,
+``--phases-only``), both at load average 1.0, after the interpreter start [s]:
 
-    phase                                  before   after
-    CLI import, numpy, pipeline modules     0.19    0.22
-    scipy (fft + linalg / LAPACK only)      0.27    0.20
-    read + level + form                     0.16    0.22
-    702 solves                              1.18    1.24 + 0.12 in the parent, on 2 cores
-    xarray + pandas import                  0.32    0.55 beside the solves (h5netcdf, dask)
-    xarray's first Variable (dask.array)    0.25    0
-    dataset + NetCDF write                  0.08    0.14
+    phase                                   before (wall = CPU)   after wall   after CPU
+    CLI import, numpy, pipeline modules            0.14             0.16        0.16
+    scipy (fft + linalg; after: LAPACK) and K      0.24             0.14        0.14
+    read + level + form                            0.19             0.19        0.19
+    the 702 solves                                 1.23             0.98        1.23 workers
+      (2 forked workers; xarray, pandas,                                        + 0.60 parent
+       h5netcdf imported beside them)
+    xarray + pandas import                         0.29             (beside)    (in the 0.60)
+    xarray's first Variable (dask.array)           0.31             0           0
+    result dataset + NetCDF write                  0.08             0.07        0.07
+    total                                          2.48             1.53        2.39
+
+The whole command (``--only map --repeat 5``, load 1.0): 2.14 s wall, 3.03 s CPU against
+3.09 s and 3.09 s. The rest of its wall time beyond the phases: ~0.05 s starting Python,
+~0.15 s typer, and 0.33 to 0.40 s of interpreter teardown after the command returned
+(README "Speed").
 """
 
 from __future__ import annotations
