@@ -279,6 +279,9 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
 
     cfg = prep.base.config
     hm = prep.base.heightmap
+    # (not overlapped with the result file's imports in a thread: measured with
+    # benchmarks/bench_startup.py, the import thread's hold on the interpreter lock slowed
+    # the solve by more than the import took; README "Speed")
     op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
     solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
                            hardness=cfg.body1.hardness,  # None until [body1] hardness exists

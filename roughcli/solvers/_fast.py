@@ -44,7 +44,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from roughcli.contact.kernel import InfluenceOperator, influence_column
@@ -102,7 +101,7 @@ class _Grid:
         if self.periodic:
             self.mp = n
         else:
-            self.mp = s * scipy.fft.next_fast_len(-(-n // s), real=True)
+            self.mp = s * _next_smooth(-(-n // s))
         k = 2.0 * math.pi * np.fft.rfftfreq(self.mp, d=h)
         w = operator.contact_modulus / 4.0 * (2.0 / h) * np.abs(np.sin(0.5 * k * h))
         if w.size > 1:
@@ -112,7 +111,7 @@ class _Grid:
         self.precond_symbol = w
         self.deflate = n >= _DEFLATE_MIN and self.mp % s == 0
         if self.deflate:
-            self.precond_column = scipy.fft.irfft(w, n=self.mp)
+            self.precond_column = np.fft.irfft(w, n=self.mp)
             self.k_column = self.column if self.periodic else influence_column(
                 n + 4 * s, h, operator.contact_modulus, operator.reference_length)
 
@@ -124,13 +123,32 @@ class _Grid:
         """Entries of the preconditioner's circulant for integer lags."""
         return self.precond_column[lag % self.mp]
 
+    # numpy.fft, not scipy.fft: numpy's pocketfft gives the same bits without scipy.fft's
+    # backend dispatch (~7 of the ~35 us of a 1404-point product; benchmarks/bench_startup.py)
     def matvec(self, p: np.ndarray) -> np.ndarray:
         m = self.m
-        return scipy.fft.irfft(self.spectrum * scipy.fft.rfft(p, n=m), n=m)[: self.n]
+        return np.fft.irfft(self.spectrum * np.fft.rfft(p, n=m), n=m)[: self.n]
 
     def precond(self, r: np.ndarray) -> np.ndarray:
         mp = self.mp
-        return scipy.fft.irfft(self.precond_symbol * scipy.fft.rfft(r, n=mp), n=mp)[: self.n]
+        return np.fft.irfft(self.precond_symbol * np.fft.rfft(r, n=mp), n=mp)[: self.n]
+
+
+def _next_smooth(n: int) -> int:
+    """Smallest 5-smooth number (2^a 3^b 5^c) >= n: ``scipy.fft.next_fast_len(n,
+    real=True)`` without importing scipy.fft (~0.05 s of the start-up)."""
+    best = 1 << max(int(n) - 1, 0).bit_length()  # the next power of two
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 class FastBackend:
@@ -530,9 +548,9 @@ def _initial_sets(gap, g0, fh, p_start, hard, k00):
 def _residual(e, active, plastic) -> float:
     """Largest violated gap condition [mm]: |e| on A, penetration on I, opening on P."""
     free = ~active & ~plastic
-    return max(float(np.max(np.abs(e[active]))) if active.any() else 0.0,
-               float(max(0.0, np.max(np.where(free, -e, 0.0)))),
-               float(max(0.0, np.max(e[plastic]))) if plastic.any() else 0.0)
+    return max(float(np.abs(e[active]).max()) if active.any() else 0.0,
+               float(max(0.0, np.where(free, -e, 0.0).max())),
+               float(max(0.0, e[plastic].max())) if plastic.any() else 0.0)
 
 
 def _break_cycle(viol: _Violations, p, e, hard, k00, cycles: int):
@@ -625,9 +643,12 @@ def _local_guess(gap, fh, k00):
 
 
 def _scale(g0, gap) -> float:
+    # array methods, not np.max/np.min: the same reductions without numpy's Python-level
+    # dispatch (~1.5 us a call, ~11 000 calls for the liner's 702 sections)
     g = g0 + gap
-    depth = float(np.max(-g))
-    return depth if depth > 0 else max(float(np.max(g) - np.min(g)), np.finfo(float).tiny)
+    low = float(g.min())
+    depth = -low  # = max(-g), exactly
+    return depth if depth > 0 else max(float(g.max()) - low, np.finfo(float).tiny)
 
 
 def _dense_solve(grid: _Grid, gap, g0, fh, idx):
