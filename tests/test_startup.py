@@ -23,7 +23,6 @@ from conftest import REPO, SAMPLE_DATA
 from roughcli.config import build_from_options
 from roughcli.contact.kernel import InfluenceOperator
 from roughcli.runs import pipeline
-from roughcli.runs.executors import fork_is_safe
 from roughcli.solvers._fast import FastBackend
 
 LINER = SAMPLE_DATA / "liner.h5"
@@ -68,17 +67,46 @@ def _liner(every: int | None, **options):
     return pipeline.prepare(LINER, cfg)
 
 
+# The fork checks run in a fresh interpreter: a test process that has used Dask keeps
+# Dask's offload thread for good (tests/test_batch.py), and with another thread running
+# fork_is_safe() is rightly False, so in this process they would test the spawn path.
+_FORK_CHECKS = """
+import sys, threading
+import numpy as np
+sys.path.insert(0, {tests!r})
+from conftest import REPO, SAMPLE_DATA
+from roughcli.config import build_from_options
+from roughcli.runs import pipeline
+
+def liner(**options):
+    cfg = build_from_options(REPO / "configs" / "paper-liner.toml", command="solve",
+                             fields=True, every=25, **options)
+    return pipeline.prepare(SAMPLE_DATA / "liner.h5", cfg)
+
+assert threading.active_count() == 1, threading.enumerate()
+assert fork_is_safe()  # a fresh process runs no other thread: the pool forks
+{body}
+print("ok")
+"""
+
+
+def _fork_check(body: str) -> None:
+    code = _FORK_CHECKS.format(tests=str(REPO / "tests"), body=body)
+    assert _run(code).split() == ["ok"]
+
+
 def test_forked_workers_give_the_bits_of_one_process():
-    prep = _liner(25)  # 29 sections of 702 points
-    assert fork_is_safe()  # pytest runs no other thread here: the pool forks
-    one = pipeline.solve_sections(prep, workers=1)
-    two = pipeline.solve_sections(prep, workers=2)
-    assert len(one) == len(two) == prep.rows.size
-    for a, b in zip(one, two, strict=True):
-        assert (a.row, a.status, a.iterations) == (b.row, b.status, b.iterations)
-        assert a.force == b.force and a.g0 == b.g0 and a.max_pressure == b.max_pressure
-        for name in ("pressure", "final_gap", "displacement"):
-            np.testing.assert_array_equal(a.arrays[name], b.arrays[name])
+    _fork_check("""
+prep = liner()  # 29 sections of 702 points
+one = pipeline.solve_sections(prep, workers=1)
+two = pipeline.solve_sections(prep, workers=2)
+assert len(one) == len(two) == prep.rows.size
+for a, b in zip(one, two, strict=True):
+    assert (a.row, a.status, a.iterations) == (b.row, b.status, b.iterations)
+    assert a.force == b.force and a.g0 == b.g0 and a.max_pressure == b.max_pressure
+    for name in ("pressure", "final_gap", "displacement"):
+        np.testing.assert_array_equal(a.arrays[name], b.arrays[name])
+""")
 
 
 def test_map_size_jobs_fork_by_default_and_small_ones_stay_in_process():
@@ -94,22 +122,25 @@ def test_map_size_jobs_fork_by_default_and_small_ones_stay_in_process():
 
 
 def test_only_the_fast_solver_forks():
-    assert pipeline.forks_workers(_liner(25))
     # a Clarabel worker forked after an in-process Clarabel solve hung in its first solve
-    assert not pipeline.forks_workers(_liner(25, solver="clarabel"))
+    _fork_check("""
+assert pipeline.forks_workers(liner())
+assert not pipeline.forks_workers(liner(solver="clarabel"))
+""")
 
 
 def test_no_fork_while_another_thread_runs():
-    assert fork_is_safe()
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait)
-    other.start()
-    try:
-        assert not fork_is_safe()  # a lock that thread holds would be copied locked
-    finally:
-        stop.set()
-        other.join()
-    assert fork_is_safe()
+    _fork_check("""
+stop = threading.Event()
+other = threading.Thread(target=stop.wait)
+other.start()
+try:
+    assert not fork_is_safe()  # a lock that thread holds would be copied locked
+finally:
+    stop.set()
+    other.join()
+assert fork_is_safe()
+""")
 
 
 def test_meanwhile_runs_in_a_thread_only_beside_workers():
