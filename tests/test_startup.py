@@ -77,6 +77,7 @@ sys.path.insert(0, {tests!r})
 from conftest import REPO, SAMPLE_DATA
 from roughcli.config import build_from_options
 from roughcli.runs import pipeline
+from roughcli.runs.executors import fork_is_safe
 
 def liner(**options):
     cfg = build_from_options(REPO / "configs" / "paper-liner.toml", command="solve",
