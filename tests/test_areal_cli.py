@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import small_heights_um, stderr_of, unwrap, write_h5
+from conftest import SAMPLE_DATA, small_heights_um, stderr_of, unwrap, write_h5
 
 NY = NX = 64
 DX, DY = 0.01, 0.02  # mm: dx != dy, so that a swapped spacing shows
@@ -366,6 +366,52 @@ def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
                          env=env)
     measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
     assert abs(memory_estimate(n, n, "free") - measured) <= 0.2 * measured, measured
+
+
+def test_flow_factor_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
+    # sweep --areal --flow-factors holds the areal solve and the flow solve's factor at
+    # once: the --memory-budget estimate counts both (one step of a 512^2 map: measured
+    # 546 MiB, against 182 MiB without flow factors)
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import rough_map_um, write_h5
+
+    import roughcli
+    from roughcli.runs.areal import memory_estimate
+
+    n = 512
+    path = write_h5(tmp_path / "m.h5", rough_map_um(n, n, seed=4), dx=0.8 / n)
+    prog = ("import resource, subprocess, sys; "
+            "subprocess.run(sys.argv[1:], check=True); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", "sweep", str(path),
+           "--areal", "--mean-pressures", "20", "--flow-factors", "-o",
+           str(tmp_path / "o.nc"), "-q"]
+    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]),
+               OPENBLAS_NUM_THREADS="1")
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path,
+                         env=env)
+    measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
+    assert abs(memory_estimate(n, n, "free", flow_factors=True) - measured) <= 0.2 * measured, \
+        measured
+
+
+def test_a_sweep_with_flow_factors_counts_them_in_the_budget(cli, tmp_path):
+    # the liner's areal solve alone is estimated at 212 MiB, with its flow factors at
+    # about 915 MiB: a 500 MiB budget refuses only the latter, before anything is solved
+    liner = SAMPLE_DATA / "liner.h5"
+    before = {p.name for p in tmp_path.iterdir()}
+    res = cli("sweep", liner, "--areal", "--mean-pressures", "10,20", "--flow-factors",
+              "--memory-budget", "500", "-o", "f.nc")
+    err = unwrap(stderr_of(res))
+    assert res.exit_code == 2, err
+    assert ("'liner.h5': an areal solve of the whole 702 x 702 map (free boundary) with its "
+            "flow factors needs about") in err
+    assert "over the memory budget of 500 MiB: crop the map to at most about" in err
+    assert cli.new_files(before) == set()
 
 
 def test_a_budget_below_the_solver_base_says_so(cli, map64, tmp_path):

@@ -97,7 +97,8 @@ __all__ = ["FlowFactors", "flow_factors", "pressure_flow_factor", "shear_flow_fa
            "percolates", "patir_cheng", "percolation_point", "solved_gap",
            "FLOW_BOUNDARY_CONDITIONS", "SHEAR_CONVENTION", "FLOW_DISCRETISATION",
            "FLOW_METHODS", "FLOW_SOLVER", "BALANCE_RTOL", "DIRECT_MEMORY_MIB",
-           "choose_method", "solver_description"]
+           "choose_method", "solver_description", "flow_memory_mib",
+           "FLOW_DIRECT_MEMORY_FACTOR", "FLOW_AMG_BYTES_PER_NODE"]
 
 #: The boundary conditions of the three Reynolds problems (recorded in the output).
 FLOW_BOUNDARY_CONDITIONS = (
@@ -131,6 +132,13 @@ FLOW_METHODS = ("direct", "amg")
 #: frame of a long narrow map) stays within this, else "amg" (memory proportional to the
 #: cells; the choice is recorded in the output).
 DIRECT_MEMORY_MIB = 1536.0
+#: Measured peak RSS of the flow factors above the areal solve's, on the liner's solved
+#: gap at 20 MPa (702 x 702, one BLAS thread; VmHWM reset after the contact solve): direct
+#: 758 MiB against nested.memory_mib's 639 (x 1.19; on a 512^2 map x 0.97, hence 1.1),
+#: AMG-CG 571 MiB (1215 B per node). The areal --memory-budget estimate adds them when
+#: flow factors are asked for (tests/test_areal_cli.py measures a 512^2 sweep's RSS).
+FLOW_DIRECT_MEMORY_FACTOR = 1.1
+FLOW_AMG_BYTES_PER_NODE = 1250.0
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
 _CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
@@ -170,6 +178,19 @@ def choose_method(ny: int, nx: int) -> str:
     from roughcli.lubrication.nested import memory_mib
 
     return "direct" if memory_mib(ny, nx) <= DIRECT_MEMORY_MIB else "amg"
+
+
+def flow_memory_mib(ny: int, nx: int, method: str | None = None) -> float:
+    """Peak memory [MiB] of the flow factors of one (ny, nx) gap on top of the areal
+    solve (the areal sweep holds both): for "direct" the factor's estimate
+    (:func:`roughcli.lubrication.nested.memory_mib`) x :data:`FLOW_DIRECT_MEMORY_FACTOR`,
+    for "amg" :data:`FLOW_AMG_BYTES_PER_NODE` per node; None: :func:`choose_method`."""
+    from roughcli.lubrication.nested import memory_mib
+
+    method = method or choose_method(ny, nx)
+    if method == "direct":
+        return FLOW_DIRECT_MEMORY_FACTOR * memory_mib(ny, nx)
+    return FLOW_AMG_BYTES_PER_NODE * ny * nx / 2**20
 
 
 def solver_description(method: str) -> str:

@@ -24,6 +24,8 @@ Memory. The map is solved whole. :func:`memory_estimate` is
 ``MEMORY_BASE_MIB + MEMORY_BYTES_PER_NODE[boundary] x nx x ny`` (measured peak RSS of a
 CLI solve, see the constants); a map whose estimate exceeds ``solver.memory_budget``
 [MiB] is refused before it is read whole, with the largest square map that would fit.
+With flow factors (``sweep --areal --flow-factors``) the flow solve's memory is added
+(:func:`roughcli.lubrication.flow.flow_memory_mib`).
 
 Nothing here prints: progress goes through ``on_step_done(i, n, item)``.
 """
@@ -61,30 +63,48 @@ MEMORY_BASE_MIB = 170.0
 MEMORY_BYTES_PER_NODE = {"free": 90.0, "periodic": 90.0}
 
 
-def memory_estimate(nx: int, ny: int, boundary: str) -> float:
-    """Peak memory of an areal solve [MiB]: MEMORY_BASE_MIB + B[boundary] nx ny / 2^20."""
-    return MEMORY_BASE_MIB + MEMORY_BYTES_PER_NODE[boundary] * nx * ny / 2**20
+def memory_estimate(nx: int, ny: int, boundary: str, flow_factors: bool = False) -> float:
+    """Peak memory of an areal solve [MiB]: MEMORY_BASE_MIB + B[boundary] nx ny / 2^20,
+    plus, with ``flow_factors`` (``sweep --areal --flow-factors``), the flow solve's
+    :func:`~roughcli.lubrication.flow.flow_memory_mib` (it runs while the sweep holds the
+    areal solve)."""
+    need = MEMORY_BASE_MIB + MEMORY_BYTES_PER_NODE[boundary] * nx * ny / 2**20
+    if flow_factors:
+        from roughcli.lubrication.flow import flow_memory_mib
+
+        need += flow_memory_mib(ny, nx)
+    return need
 
 
-def largest_square(budget_mib: float, boundary: str) -> int:
+def largest_square(budget_mib: float, boundary: str, flow_factors: bool = False) -> int:
     """Side n of the largest n x n map whose :func:`memory_estimate` fits ``budget_mib``."""
-    room = (budget_mib - MEMORY_BASE_MIB) * 2**20 / MEMORY_BYTES_PER_NODE[boundary]
-    return int(math.isqrt(int(room))) if room > 0 else 0
+    if memory_estimate(1, 1, boundary, flow_factors) > budget_mib:
+        return 0
+    lo, hi = 1, 2
+    while memory_estimate(hi, hi, boundary, flow_factors) <= budget_mib:
+        lo, hi = hi, 2 * hi
+    while hi - lo > 1:  # the estimate grows with n: bisect
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if memory_estimate(mid, mid, boundary, flow_factors) <= budget_mib \
+            else (lo, mid)
+    return lo
 
 
-def check_memory(name: str, nx: int, ny: int, boundary: str, budget_mib: float) -> float:
+def check_memory(name: str, nx: int, ny: int, boundary: str, budget_mib: float,
+                 flow_factors: bool = False) -> float:
     """The estimate [MiB]; raises :class:`ParameterError` when it exceeds ``budget_mib``."""
-    need = memory_estimate(nx, ny, boundary)
+    need = memory_estimate(nx, ny, boundary, flow_factors)
     if need > budget_mib:
-        n = largest_square(budget_mib, boundary)
+        n = largest_square(budget_mib, boundary, flow_factors)
+        what = " with its flow factors" if flow_factors else ""
         fix = (f"crop the map to at most about {n} x {n} points, or raise --memory-budget "
                f"(solver.memory_budget)" if n >= 8 else
                f"no map fits: the solver alone needs about {MEMORY_BASE_MIB:.0f} MiB; raise "
                f"--memory-budget (solver.memory_budget) above that")
         raise ParameterError(
-            f"{name!r}: an areal solve of the whole {ny} x {nx} map ({boundary} boundary) "
-            f"needs about {need:.0f} MiB, over the memory budget of {budget_mib:.0f} MiB: "
-            f"{fix}")
+            f"{name!r}: an areal solve of the whole {ny} x {nx} map ({boundary} boundary)"
+            f"{what} needs about {need:.0f} MiB, over the memory budget of {budget_mib:.0f} "
+            f"MiB: {fix}")
     return need
 
 
@@ -188,9 +208,10 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     _check_loading(cfg)
     boundary = cfg.loading.boundary
     budget = float(cfg.solver.memory_budget)
+    flow = bool(cfg.flow.factors)  # the sweep's flow solve runs beside the areal solve
     shape = None if in_memory else _shape_up_front(path, cfg)
     if shape is not None and len(shape) == 2:
-        check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget)
+        check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget, flow)
     lambda_c, lambda_s = cfg.input.lambda_c, cfg.input.lambda_s
     ends = cfg.input.filter_ends
     if (lambda_c is not None or lambda_s is not None) and ends == "discard":
@@ -205,7 +226,7 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     if hm.ny < 2:
         raise InputFormatError(f"{path.name!r} is a single profile: the areal mode needs a map "
                                f"of at least 2 rows; drop --areal to solve the profile")
-    need = check_memory(path.name, hm.nx, hm.ny, boundary, budget)
+    need = check_memory(path.name, hm.nx, hm.ny, boundary, budget, flow)
     skipped = [k for k, m in base.missing.items() if m.skip]
     if skipped:
         raise InputFormatError(
