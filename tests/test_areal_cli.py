@@ -341,62 +341,50 @@ def test_batch_areal_on_two_maps(cli, map64, tmp_path):
     assert refused.exit_code == 2 and not (tmp_path / "c.nc").exists()
 
 
-def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
-    # the --memory-budget estimate against the peak RSS of a real CLI areal solve in a
-    # fresh process (a 512^2 self-affine map at 10 MPa, steel, flat): within 20 %
+def _cli_peak_rss_mib(tmp_path, n: int, *args) -> float:
+    """Peak RSS [MiB] of ``roughcontact <command> MAP <options> -o o.nc -q`` in a fresh
+    process, MAP a self-affine map of n x n points (steel, flat)."""
     import os
     import subprocess
     import sys
     from pathlib import Path
 
-    from conftest import rough_map_um, write_h5
+    from conftest import rough_map_um
 
     import roughcli
-    from roughcli.runs.areal import memory_estimate
 
-    n = 512
     path = write_h5(tmp_path / "m.h5", rough_map_um(n, n, seed=4), dx=0.8 / n)
     prog = ("import resource, subprocess, sys; "
             "subprocess.run(sys.argv[1:], check=True); "
             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
-    cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", "solve", str(path),
-           "--areal", "--mean-pressure", "10", "-o", str(tmp_path / "o.nc"), "-q"]
-    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]))
+    cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", args[0], str(path),
+           *args[1:], "-o", str(tmp_path / "o.nc"), "-q"]
+    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]),
+               OPENBLAS_NUM_THREADS="1")
     out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path,
                          env=env)
-    measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
-    assert abs(memory_estimate(n, n, "free") - measured) <= 0.2 * measured, measured
+    return int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
+
+
+def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
+    # the --memory-budget estimate against the peak RSS of a real CLI areal solve in a
+    # fresh process (a 512^2 self-affine map at 10 MPa, steel, flat): within 20 %
+    from roughcli.runs.areal import memory_estimate
+
+    measured = _cli_peak_rss_mib(tmp_path, 512, "solve", "--areal", "--mean-pressure", "10")
+    assert abs(memory_estimate(512, 512, "free") - measured) <= 0.2 * measured, measured
 
 
 def test_flow_factor_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
     # sweep --areal --flow-factors holds the areal solve and the flow solve's factor at
     # once: the --memory-budget estimate counts both (one step of a 512^2 map: measured
     # 546 MiB, against 182 MiB without flow factors)
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    from conftest import rough_map_um, write_h5
-
-    import roughcli
     from roughcli.runs.areal import memory_estimate
 
-    n = 512
-    path = write_h5(tmp_path / "m.h5", rough_map_um(n, n, seed=4), dx=0.8 / n)
-    prog = ("import resource, subprocess, sys; "
-            "subprocess.run(sys.argv[1:], check=True); "
-            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
-    cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", "sweep", str(path),
-           "--areal", "--mean-pressures", "20", "--flow-factors", "-o",
-           str(tmp_path / "o.nc"), "-q"]
-    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]),
-               OPENBLAS_NUM_THREADS="1")
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path,
-                         env=env)
-    measured = int(out.stdout.split()[-1]) / 1024  # KiB -> MiB
-    assert abs(memory_estimate(n, n, "free", flow_factors=True) - measured) <= 0.2 * measured, \
-        measured
+    measured = _cli_peak_rss_mib(tmp_path, 512, "sweep", "--areal", "--mean-pressures", "20",
+                                 "--flow-factors")
+    assert abs(memory_estimate(512, 512, "free", flow_factors=True) - measured) \
+        <= 0.2 * measured, measured
 
 
 def test_a_sweep_with_flow_factors_counts_them_in_the_budget(cli, tmp_path):

@@ -271,15 +271,10 @@ def test_flat_on_flat_edge_warning_names_the_fix(cli):
 # --- progress -------------------------------------------------------------------------------
 
 
-def test_areal_progress_says_areal_solve_and_reports_the_residual(cli, tmp_path, monkeypatch):
-    """Before: "areal solve, then sections 0/1" with no section asked for."""
+def _progress_recorder(seen: list, record):
+    """A stand-in for ``progress_callback`` that appends (description, total), then
+    ``record(i, n, progress_detail)`` per tick, to ``seen``."""
     import contextlib
-
-    from conftest import write_h5
-
-    import roughcli.cli._options as options
-
-    seen = []
 
     @contextlib.contextmanager
     def recorder(console, description, total, quiet, done):
@@ -287,9 +282,23 @@ def test_areal_progress_says_areal_solve_and_reports_the_residual(cli, tmp_path,
 
         def tick(i, n, item):
             done[0] = i
-            seen.append(getattr(item, "progress_detail", None))
+            seen.append(record(i, n, getattr(item, "progress_detail", None)))
 
         yield tick
+
+    return recorder
+
+
+
+def test_areal_progress_says_areal_solve_and_reports_the_residual(cli, tmp_path, monkeypatch):
+    """Before: "areal solve, then sections 0/1" with no section asked for."""
+
+    from conftest import write_h5
+
+    import roughcli.cli._options as options
+
+    seen = []
+    recorder = _progress_recorder(seen, lambda i, n, detail: detail)
 
     monkeypatch.setattr(options, "progress_callback", recorder)
     path = write_h5(tmp_path / "m.h5", {"heights": small_heights_um(32, 32)})
@@ -586,23 +595,13 @@ def test_batch_progress_reports_sections_to_the_library_callback(tmp_path):
 
 def test_areal_sweep_batch_bar_counts_steps(cli, tmp_path, monkeypatch):
     """batch --areal with a sweep: the bar counts the steps of all maps (3 per map)."""
-    import contextlib
 
     from conftest import write_h5
 
     import roughcli.cli.batch as batch
 
     seen = []
-
-    @contextlib.contextmanager
-    def recorder(console, description, total, quiet, done):
-        seen.append((description, total))
-
-        def tick(i, n, item):
-            done[0] = i
-            seen.append((i, n, getattr(item, "progress_detail", None)))
-
-        yield tick
+    recorder = _progress_recorder(seen, lambda i, n, detail: (i, n, detail))
 
     monkeypatch.setattr(batch, "progress_callback", recorder)
     paths = [write_h5(tmp_path / f"a{k}.h5", {"heights": small_heights_um(16, 16, seed=k)})
