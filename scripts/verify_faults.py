@@ -48,7 +48,12 @@ FAULTS = {
     "areal sweep stiffness x1.01": [
         ("roughcli/solvers/areal.py",
          "return operator.cell_area * float(x.sum()), q.reshape(operator.shape)",
-         "return 1.01 * operator.cell_area * float(x.sum()), q.reshape(operator.shape)")],
+         "return 1.01 * operator.cell_area * float(x.sum()), q.reshape(operator.shape)"),
+        # the PCG path (contact sets over STIFFNESS_DENSE_MAX nodes), which verify's Hertz
+        # sphere at 128^2 takes
+        ("roughcli/solvers/areal.py",
+         "return operator.cell_area * value, q.reshape(operator.shape)",
+         "return 1.01 * operator.cell_area * value, q.reshape(operator.shape)")],
 }
 
 
