@@ -27,6 +27,7 @@ from roughcli.config import RunConfig
 from roughcli.errors import ParameterError, SolverError
 from roughcli.results.attrs import areal_sweep_attrs
 from roughcli.runs.areal import AREAL_EDGE_THRESHOLD, PreparedAreal, prepare_areal
+from roughcli.runs.sweep import frozen_set_step
 
 __all__ = ["check_areal_steps", "prepare_areal_sweep", "predict_areal_start",
            "run_areal_sweep"]
@@ -99,10 +100,9 @@ def predict_areal_start(op, solution, stiffness: float, response, control: str,
     start). One FFT product.
     """
     p = solution.pressure
-    if response is None or not (math.isfinite(stiffness) and stiffness > 0):
+    step = frozen_set_step(solution, stiffness, response, control, next_step)
+    if step is None:
         return p
-    step = ((next_step - solution.force) / stiffness if control == "load"
-            else solution.g0 - next_step)
     active = solution.contact & ~solution.plastic
     start = p + response * step  # response is 0 off A
     start[active & (start < 0)] = 0.0

@@ -42,11 +42,13 @@ from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughCo
 from roughcli.io.hashing import regular_file_sha256
 from roughcli.runs.batch_dataset import (
     FileRecord,
+    FileTally,
     batch_history,
     check_same_config,
     combine_records,
     config_json,
     load_batch,
+    resume_plan,
 )
 from roughcli.runs.executors import executor_target, get_executor, require_dask
 from roughcli.runs.inputs import expand_inputs
@@ -176,22 +178,6 @@ def _more_part(name: str, cfg: RunConfig, rows: list[int]):
 # --- the batch ---------------------------------------------------------------------------
 
 
-def _plan(paths, previous, sha_of):
-    """(name, skip?) for each input: skipped when ``previous`` has it with the same SHA-256."""
-    done = {}
-    if previous is not None:
-        for n, sha, st in zip(previous["file"].values, previous["input_sha256"].values,
-                              previous["file_status"].values, strict=True):
-            if str(st) == "ok":
-                done[str(n)] = str(sha)
-    plan = []
-    for p in paths:
-        name = str(p)
-        skip = name in done and sha_of(p) == done[name]
-        plan.append((name, skip))
-    return plan
-
-
 def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None = None,
               resume_from=None, on_file_done=None, command_line: str | None = None,
               section_chunk: int = DEFAULT_SECTION_CHUNK, loads=None, approaches=None,
@@ -277,17 +263,10 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
 
     sha_of = regular_file_sha256
 
-    plan = _plan([Path(p) for p in inputs], previous, sha_of)
-    total = len(plan)
-    records: list[FileRecord | None] = [None] * total
-    done_count = 0
-
-    def finish(i, rec):
-        nonlocal done_count
-        records[i] = rec
-        done_count += 1
-        if on_file_done:
-            on_file_done(done_count, total, rec)
+    plan = [(name, sha is not None)
+            for name, sha in resume_plan([Path(p) for p in inputs], previous, sha_of)]
+    tally = FileTally(len(plan), on_file_done)
+    records, finish = tally.records, tally.finish
 
     for i, (name, skip) in enumerate(plan):
         if skip:

@@ -37,12 +37,14 @@ from roughcli.errors import ConfigError, InputFileError, ParameterError, RoughCo
 from roughcli.io.hashing import regular_file_sha256
 from roughcli.runs.batch_dataset import (
     BATCH_VARIABLE_ATTRS,
+    FileTally,
     attr_variable,
     batch_history,
     check_same_config,
     config_json,
     load_batch,
-    same_value,
+    resume_plan,
+    split_run_attrs,
 )
 from roughcli.runs.executors import executor_target, get_executor
 
@@ -186,17 +188,8 @@ def _stack(records, cfg: RunConfig, history: str):
         units, long_name = _FILE_VARIABLES[name]
         data_vars[name] = xr.Variable("file", np.array([pick(r) for r in records], dtype=object),
                                       {"units": units, "long_name": long_name})
-    readable = [r.attrs for r in records if r.attrs is not None]
-    keys = []
-    for a in readable:
-        keys.extend(k for k in a if k not in keys)
-    common, varying = {}, ["input_sha256"]
-    for k in keys:
-        first = readable[0].get(k)
-        if all(k in a for a in readable) and all(same_value(first, a[k]) for a in readable):
-            common[k] = first
-        else:
-            varying.append(k)
+    common, varying = split_run_attrs([r.attrs for r in records])
+    varying = ["input_sha256", *varying]
     for k in varying[1:]:
         data, attrs = attr_variable(k, [None if r.attrs is None else r.attrs.get(k)
                                         for r in records])
@@ -339,28 +332,14 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     kind, target = executor_target(executor)
     command_line = command_line or "roughcontact batch --areal"
     previous = _load_previous(resume_from, cfg)
-    done_sha = {}
-    if previous is not None:
-        for n, sha, st in zip(previous["file"].values, previous["input_sha256"].values,
-                              previous["file_status"].values, strict=True):
-            if str(st) == "ok":
-                done_sha[str(n)] = str(sha)
-    names = [str(p) for p in inputs]
-    total = len(names)
-    records: list[ArealFileRecord | None] = [None] * total
-    count = 0
-
-    def finish(i, rec):
-        nonlocal count
-        records[i] = rec
-        count += 1
-        if on_file_done:
-            on_file_done(count, total, rec)
-
+    plan = resume_plan(inputs, previous)
+    names = [name for name, _ in plan]
+    tally = FileTally(len(plan), on_file_done)
+    records, finish = tally.records, tally.finish
     todo = []
-    for i, name in enumerate(names):
-        if name in done_sha and regular_file_sha256(Path(name)) == done_sha[name]:
-            finish(i, ArealFileRecord(name, done_sha[name], "skipped"))
+    for i, (name, sha) in enumerate(plan):
+        if sha is not None:
+            finish(i, ArealFileRecord(name, sha, "skipped"))
         else:
             todo.append(i)
     backend = None

@@ -22,9 +22,11 @@ import numpy as np
 from roughcli._version import __version__
 from roughcli.config import RunConfig
 from roughcli.errors import ConfigError, InputFileError, InputFormatError
+from roughcli.io.hashing import regular_file_sha256
 
 __all__ = ["FileRecord", "BATCH_VARIABLE_ATTRS", "config_json", "combine_records",
-           "load_batch", "check_same_config", "batch_history"]
+           "load_batch", "check_same_config", "batch_history", "resume_plan", "FileTally",
+           "split_run_attrs"]
 
 # Per-file variables of a batch (units, long_name), next to results.VARIABLE_ATTRS.
 BATCH_VARIABLE_ATTRS = {
@@ -199,17 +201,7 @@ def _stack(names, parts, history, config_json):
 
     # Run attributes: the same for every readable file -> global; else per-file variables.
     per_file_attrs = [p[1] for p in parts]
-    readable = [a for a in per_file_attrs if a is not None]
-    keys = []
-    for a in readable:
-        keys.extend(k for k in a if k not in keys)
-    common, varying = {}, []
-    for k in keys:
-        first = readable[0].get(k)
-        if all(k in a for a in readable) and all(same_value(first, a[k]) for a in readable):
-            common[k] = first
-        else:
-            varying.append(k)
+    common, varying = split_run_attrs(per_file_attrs)
     for k in varying:
         data, attrs = attr_variable(k, [None if a is None else a.get(k) for a in per_file_attrs])
         target = k if k not in data_vars and k not in coords else f"attr_{k}"
@@ -351,3 +343,55 @@ def combine_records(records, cfg: RunConfig, *, previous=None, command_line: str
     if not parts:
         raise InputFileError("no file to write: every input failed before it was read")
     return _stack(names, parts, batch_history(previous, command_line), config_json(cfg))
+
+
+def resume_plan(paths, previous, sha_of=regular_file_sha256) -> list[tuple[str, str | None]]:
+    """(name, SHA-256 or None) per input for ``--resume`` (section and areal batches): the
+    SHA-256 ``previous`` recorded when that file finished "ok" there and still has it
+    (skip it), else None (solve it). ``previous`` None: solve everything."""
+    done = {}
+    if previous is not None:
+        for n, sha, st in zip(previous["file"].values, previous["input_sha256"].values,
+                              previous["file_status"].values, strict=True):
+            if str(st) == "ok":
+                done[str(n)] = str(sha)
+    plan = []
+    for p in paths:
+        name = str(p)
+        plan.append((name, done[name] if name in done and sha_of(Path(name)) == done[name]
+                     else None))
+    return plan
+
+
+class FileTally:
+    """A batch's per-file records in input order, filled as files finish (in any order),
+    with ``on_file_done(done, total, record)`` after each."""
+
+    def __init__(self, total: int, on_file_done=None):
+        self.records: list = [None] * total
+        self.done = 0
+        self._on_file_done = on_file_done
+
+    def finish(self, i: int, record) -> None:
+        self.records[i] = record
+        self.done += 1
+        if self._on_file_done:
+            self._on_file_done(self.done, len(self.records), record)
+
+
+def split_run_attrs(per_file_attrs) -> tuple[dict, list]:
+    """The run attributes of a batch's files (None for an unreadable file): those the same
+    in every readable file (-> global attributes) and the names of the others, in first-seen
+    order (-> per-file variables)."""
+    readable = [a for a in per_file_attrs if a is not None]
+    keys = []
+    for a in readable:
+        keys.extend(k for k in a if k not in keys)
+    common, varying = {}, []
+    for k in keys:
+        first = readable[0].get(k)
+        if all(k in a for a in readable) and all(same_value(first, a[k]) for a in readable):
+            common[k] = first
+        else:
+            varying.append(k)
+    return common, varying

@@ -43,6 +43,7 @@ from roughcli.runs.pipeline import (
 from roughcli.solvers import SKIPPED
 
 __all__ = ["parse_steps", "run_sweep", "prepare_sweep", "sweep_section", "check_steps", "predict_start",
+           "frozen_set_step",
            "sweep_attrs", "sweep_rows", "with_sweep", "sweep_of", "SWEEP_KEYS",
            "sweep_workers"]
 
@@ -181,6 +182,17 @@ def sweep_section(prep: PreparedRun, solver, k: int, control: str, steps: np.nda
     return out
 
 
+def frozen_set_step(solution, stiffness: float, response, control: str,
+                    next_step: float) -> float | None:
+    """The step of the rigid approach to the next load or g0 if the contact set stayed as it
+    is (sections and areal maps alike): (next load - force) / stiffness, or g0 - next g0;
+    None without a usable frozen-set response or stiffness (then the plain warm start)."""
+    if response is None or not (math.isfinite(stiffness) and stiffness > 0):
+        return None
+    return ((next_step - solution.force) / stiffness if control == "load"
+            else solution.g0 - next_step)
+
+
 def predict_start(solver, solution, stiffness: float, response, control: str,
                   next_step: float) -> np.ndarray:
     """Warm start of the next step: the frozen-set linear prediction from ``solution``.
@@ -208,10 +220,9 @@ def predict_start(solver, solution, stiffness: float, response, control: str,
         The next load [N/mm] or approach g0 [mm].
     """
     p = solution.pressure
-    if response is None or not (math.isfinite(stiffness) and stiffness > 0):
+    step = frozen_set_step(solution, stiffness, response, control, next_step)
+    if step is None:
         return p
-    step = ((next_step - solution.force) / stiffness if control == "load"
-            else solution.g0 - next_step)
     active = solution.contact & ~solution.plastic
     e = solution.final_gap - (1.0 - solver.operator.matvec(response)) * step
     start = np.where(active, p + response * step, p)
