@@ -122,21 +122,19 @@ def read(path, options, rows=None) -> HeightMap:
         raise InputFormatError(f"channel {title!r} of {name!r} holds values in {z_text!r}, "
                                f"not heights: give --channel of a height channel")
 
-    def height_unit():
-        if z_text is not None:
-            return _check_flag(z_text, options.height_unit, "--height-unit", name)
-        if options.height_unit is None:
-            raise MissingMetadataError("height unit", "--height-unit", "m, mm, um, nm", name)
-        return parse_unit(options.height_unit, "--height-unit")
+    def unit(text, given, flag, what):
+        """The file's unit (checked against the flag), else the flag's; else missing."""
+        def resolve():
+            if text is not None:
+                return _check_flag(text, given, flag, name)
+            if given is None:
+                raise MissingMetadataError(what, flag, "m, mm, um, nm", name)
+            return parse_unit(given, flag)
+        return resolve
 
-    def length_unit():
-        if xy_text is not None:
-            return _check_flag(xy_text, options.length_unit, "--length-unit", name)
-        if options.length_unit is None:
-            raise MissingMetadataError("lateral unit", "--length-unit", "m, mm, um, nm", name)
-        return parse_unit(options.length_unit, "--length-unit")
-
-    zunit, lunit = resolve_together(height_unit, length_unit)
+    zunit, lunit = resolve_together(
+        unit(z_text, options.height_unit, "--height-unit", "height unit"),
+        unit(xy_text, options.length_unit, "--length-unit", "lateral unit"))
     z = np.asarray(field.data, dtype=float) * unit_to_mm(zunit)  # (yres, xres): rows = y
     ny, nx = z.shape
     lf = unit_to_mm(lunit)
