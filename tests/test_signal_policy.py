@@ -139,37 +139,27 @@ def test_signal_while_writing(sig, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["map.h5"]  # no result, no .part
 
 
-def test_sigterm_swallowed_in_a_weakref_callback_still_exits_143(tmp_path):
-    """Before: the exception vanished inside the callback ("Exception ignored in ...") and
-    the run ended with exit 0. The file, written after the callback, is complete."""
+@pytest.mark.parametrize("marker, args, name, dim, size", [
+    # Before: the exception vanished inside a weakref callback ("Exception ignored in
+    # ...") and the run ended with exit 0; the file, written after it, is complete.
+    ("weakref", ["solve", "--sections", "0", "--g0", "0", "-q"], "map.contact.nc",
+     "section", 1),
+    # Before: a 57-line traceback ending in ``Terminated`` and exit 1.
+    ("table", ["sweep", "--sections", "0", "--loads", "1,2"], "map.sweep.nc", "step", 2),
+], ids=["solve-sigterm-in-a-weakref-callback", "sweep-sigterm-after-its-file"])
+def test_sigterm_after_the_file_is_written_exits_143(marker, args, name, dim, size,
+                                                     tmp_path):
     import xarray as xr
 
     path = _h5_map(tmp_path)
-    code, err = _run_until_marker("weakref", signal.SIGTERM,
-                                  ["solve", str(path), "--sections", "0", "--g0", "0", "-q"],
+    code, err = _run_until_marker(marker, signal.SIGTERM, [args[0], str(path), *args[1:]],
                                   tmp_path)
-    out = tmp_path / "map.contact.nc"
+    out = tmp_path / name
     assert code == 143, err
     assert err == (f"roughcontact: error: terminated; {out} is complete (written before the "
                    f"signal took effect)\n")
     with xr.open_dataset(out) as ds:
-        assert ds.sizes["section"] == 1
-
-
-def test_sigterm_to_sweep_after_its_file_is_written(tmp_path):
-    """Before: a 57-line traceback ending in ``Terminated`` and exit 1."""
-    import xarray as xr
-
-    path = _h5_map(tmp_path)
-    code, err = _run_until_marker("table", signal.SIGTERM,
-                                  ["sweep", str(path), "--sections", "0", "--loads", "1,2"],
-                                  tmp_path)
-    out = tmp_path / "map.sweep.nc"
-    assert code == 143, err
-    assert err == (f"roughcontact: error: terminated; {out} is complete (written before the "
-                   f"signal took effect)\n")
-    with xr.open_dataset(out) as ds:
-        assert ds.sizes["step"] == 2
+        assert ds.sizes[dim] == size
 
 
 # --- in process: the handlers are the caller's again after a command --------------------

@@ -12,7 +12,7 @@ import io
 import json
 
 import pytest
-from conftest import stderr_of
+from conftest import invoke, stderr_of
 from typer.testing import CliRunner
 
 import roughcli.cli.verify  # noqa: F401  (registers `verify` on the app)
@@ -91,24 +91,22 @@ def test_verify_fails_with_a_loosened_areal_tolerance(monkeypatch):
                       "max gap residual / max interference [1]"], failed
 
 
+def _cap_at_1_01_h(f):
+    """``f`` with its hardness cap 1 % high."""
+    return lambda *a, hardness=None, **k: f(
+        *a, hardness=None if hardness is None else 1.01 * hardness, **k)
+
+
 def test_verify_fails_with_the_areal_cap_at_1_01_h(monkeypatch):
     import roughcli.solvers.areal as sa
 
-    def high(f):
-        return lambda *a, hardness=None, **k: f(
-            *a, hardness=None if hardness is None else 1.01 * hardness, **k)
-
-    _wrap(monkeypatch, sa, "solve_areal", high)
+    _wrap(monkeypatch, sa, "solve_areal", _cap_at_1_01_h)
     failed = _failed(verify_mod.check_hardness())
     assert failed and all("capped rough map" in f for f in failed), failed
 
 
 def test_verify_fails_with_the_section_cap_at_1_01_h(monkeypatch):
-    def high(f):
-        return lambda *a, hardness=None, **k: f(
-            *a, hardness=None if hardness is None else 1.01 * hardness, **k)
-
-    _wrap(monkeypatch, verify_mod, "make_solver", high)
+    _wrap(monkeypatch, verify_mod, "make_solver", _cap_at_1_01_h)
     failed = _failed(verify_mod.check_hardness())
     assert failed and all("capped cylinder section" in f for f in failed), failed
 
@@ -158,8 +156,10 @@ def test_every_listed_fault_fails_verify_in_a_patched_copy():
 
 
 def test_verify_checks_the_solver_solve_uses_by_default():
+    # the whole app (conftest.invoke): `solve` is registered only by roughcli.cli's import,
+    # so with the bare _app this test passed only after another test had imported it
     assert DEFAULT_SOLVER == "fast"
-    result = CliRunner().invoke(app, ["solve", "--help"])
+    result = invoke("solve", "--help")
     assert "default: fast" in result.output
 
 
