@@ -8,7 +8,7 @@
 2. Percolation of the solved elastic contact: the test's four self-affine maps (128 x 128,
    Hurst 0.8, periodic), per seed and direction the contact fraction of the first
    bisected load that closes the flow, and their mean (Dapp et al. 2012: 0.424).
-Uses the test module's own map makers, so the numbers are the test's.
+Uses the test module's own map makers and bisection, so the numbers are the test's.
 """
 
 from __future__ import annotations
@@ -21,13 +21,15 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 sys.path.insert(0, "tests")
 
 import numpy as np  # noqa: E402
-from test_flow_factors import _gaussian_map, _self_affine, _truncated  # noqa: E402
+from test_flow_factors import (  # noqa: E402
+    _gaussian_map,
+    _percolation_thresholds,
+    _truncated,
+)
 
 from roughcli.lubrication.flow import (  # noqa: E402
     flow_factors,
     patir_cheng,
-    percolates,
-    solved_gap,
 )
 
 
@@ -41,25 +43,9 @@ def main():
             phis += [ff.phi_x, ff.phi_y]
         pc = float(patir_cheng(t))
         print(f"| {t:g} | {np.mean(phis):.4f} | {pc:.4f} | {np.mean(phis) - pc:+.4f} |")
-    from roughcli.contact.areal import ArealOperator
-    from roughcli.solvers.areal import solve_areal
-
-    n, dx = 128, 1e-3
-    op = ArealOperator(n, n, dx, dx, 1e5, "periodic")
-    thresholds = []
-    for seed in range(1, 5):
-        z = _self_affine(n, seed) * 1e-3
-        for direction in "xy":
-            lo, hi, closed = 300.0, 30000.0, None
-            for _ in range(10):
-                mid = np.sqrt(lo * hi)
-                s = solve_areal(op, -z, force=mid * op.area)
-                if percolates(solved_gap(s.final_gap, s.contact), direction):
-                    lo = mid
-                else:
-                    hi, closed = mid, float(s.contact.mean())
-            thresholds.append(closed)
-            print(f"seed {seed}, flow along {direction}: stops at contact fraction {closed:.4f}")
+    thresholds = _percolation_thresholds(lambda seed, direction, closed: print(
+        f"seed {seed}, flow along {direction}: stops at contact fraction {closed:.4f}",
+        flush=True))
     print(f"mean {np.mean(thresholds):.4f} (std {np.std(thresholds, ddof=1):.4f})")
 
 

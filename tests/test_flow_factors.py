@@ -192,11 +192,10 @@ def _self_affine(n, seed, hurst=0.8, short=0.125, rolloff=4):
     return z / z.std()
 
 
-@pytest.mark.slow  # 80 contact solves at 128 x 128: ~18 s on a quiet machine
-def test_flow_stops_near_0_42_contact_on_the_solved_elastic_contact():
-    """Dapp et al. 2012: the elastic contact of isotropic self-affine surfaces percolates at
-    a relative contact area of 0.424. The contact here is solved (periodic, load control);
-    per seed and direction the load is bisected to the first one that closes the flow."""
+def _percolation_thresholds(on_threshold=None) -> list[float]:
+    """Per seed (1-4) and direction, the contact fraction of the first bisected load that
+    closes the flow on the solved elastic contact (periodic, load control, 128 x 128); also
+    scripts/flow_factor_checks.py's numbers. ``on_threshold(seed, direction, fraction)``."""
     from roughcli.contact.areal import ArealOperator
     from roughcli.solvers.areal import solve_areal
 
@@ -210,13 +209,23 @@ def test_flow_stops_near_0_42_contact_on_the_solved_elastic_contact():
             for _ in range(10):
                 mid = np.sqrt(lo * hi)
                 s = solve_areal(op, -z, force=mid * op.area)
-                assert s.success
+                assert s.success, s.message
                 if percolates(solved_gap(s.final_gap, s.contact), direction):
                     lo = mid
                 else:
                     hi, closed = mid, float(s.contact.mean())
             thresholds.append(closed)
-    assert np.mean(thresholds) == pytest.approx(0.42, abs=0.05)
+            if on_threshold is not None:
+                on_threshold(seed, direction, closed)
+    return thresholds
+
+
+@pytest.mark.slow  # 80 contact solves at 128 x 128: ~18 s on a quiet machine
+def test_flow_stops_near_0_42_contact_on_the_solved_elastic_contact():
+    """Dapp et al. 2012: the elastic contact of isotropic self-affine surfaces percolates at
+    a relative contact area of 0.424. The contact here is solved (periodic, load control);
+    per seed and direction the load is bisected to the first one that closes the flow."""
+    assert np.mean(_percolation_thresholds()) == pytest.approx(0.42, abs=0.05)
 
 
 def test_percolation_point():
