@@ -292,7 +292,8 @@ class Solver:
                                  "steps, each about one FFT product (default: 2000).")
     workers: int | None = param(
         None, "", "Processes for sections (default: 1 for small fast-solver jobs, else the "
-        "machine's cores).",
+        "machine's cores); with --areal, threads of the map's FFT products (default: the "
+        "machine's cores; the answer does not depend on it).",
         cli_help={"batch": "Processes (per file) for the local pool or --dask local (default: "
                            "the machine's cores)."})
     memory_budget: float = param(

@@ -77,6 +77,52 @@ def test_free_matvec_equals_dense_product():
     assert np.linalg.eigvalsh(K).min() > 0  # positive definite, no reference length
 
 
+@pytest.mark.parametrize("boundary", ["free", "periodic"])
+def test_threaded_products_are_the_one_thread_products_bit_for_bit(monkeypatch, boundary):
+    """scipy.fft.set_workers(2) shares the blocks between two threads: the operator's
+    arrays and its products keep every bit, the product is still the dense K's, and no
+    thread outlives a product (forked section workers need a single-threaded process)."""
+    import threading
+
+    import scipy.fft
+
+    import roughcli.contact.areal as areal
+
+    nx, ny, dx, dy = 16, 12, 0.013, 0.021
+    mx = scipy.fft.next_fast_len(2 * nx - 1, real=True)
+    monkeypatch.setattr(areal, "FFT_BLOCK_BYTES", 16 * mx)  # one row a block: 12 blocks
+    started = []
+
+    class Counted(threading.Thread):
+        def start(self):
+            started.append(self)
+            super().start()
+
+    monkeypatch.setattr(areal.threading, "Thread", Counted)
+    p = np.random.default_rng(5).random((ny, nx)) * 100.0
+    one = ArealOperator(nx, ny, dx, dy, E_PRIME, boundary)
+    u_one = one.matvec(p)
+    assert not started
+    before = threading.active_count()
+    with scipy.fft.set_workers(2):
+        two = ArealOperator(nx, ny, dx, dy, E_PRIME, boundary)
+        u_two = two.matvec(p)
+    if boundary == "free":
+        # a helper each for the spectrum by rows (12 blocks) and by columns (17) and for
+        # the product's three passes; the kernel's 4 blocks of 3 rows stay on one thread
+        assert len(started) == 5
+        assert np.array_equal(two.kernel, one.kernel)
+        assert np.array_equal(two._spectrum, one._spectrum)
+        iy, ix = np.divmod(np.arange(nx * ny), nx)
+        K = love_influence((ix[:, None] - ix[None, :]) * dx, (iy[:, None] - iy[None, :]) * dy,
+                           dx / 2, dy / 2, E_PRIME)
+        ref = (K @ p.ravel()).reshape(ny, nx)
+        assert np.max(np.abs(u_two - ref)) <= 1e-12 * np.max(np.abs(ref))
+    assert np.array_equal(u_two, u_one)
+    assert threading.active_count() == before
+    assert not any(t.is_alive() for t in started)
+
+
 def test_periodic_matvec_is_the_half_space_symbol():
     nx, ny, dx, dy = 32, 16, 0.01, 0.02
     op = ArealOperator(nx, ny, dx, dy, E_PRIME, boundary="periodic")

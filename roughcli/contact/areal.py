@@ -31,6 +31,7 @@ Johnson, K. L. (1985). Contact Mechanics, Sec. 3.3. doi:10.1017/CBO9781139171731
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import scipy.fft
@@ -107,6 +108,49 @@ def love_influence(X, Y, a: float, b: float, contact_modulus: float) -> np.ndarr
 #: transform is done a block of columns or rows at a time, never on the whole padded grid).
 FFT_BLOCK_BYTES = 2 * 2**20
 
+#: Fewest blocks per thread worth a thread of its own (smaller products run on the caller's).
+MIN_BLOCKS_PER_THREAD = 4
+
+
+def _threads(blocks: int) -> int:
+    """Threads for ``blocks`` independent blocks: scipy.fft's worker count (1 unless the
+    caller set more with ``scipy.fft.set_workers``), at most one per few blocks."""
+    return max(1, min(scipy.fft.get_workers(), blocks // MIN_BLOCKS_PER_THREAD))
+
+
+def _over_blocks(work, starts: list[int]) -> None:
+    """``work(chunk)`` on contiguous chunks of ``starts``, one chunk per thread.
+
+    Each block is computed the same way whatever the thread count (the same bounds, the
+    same one-thread FFT calls), so the products are bit-identical with 1 or n threads.
+    The FFTs and numpy's copies release the interpreter lock; the threads are joined
+    before this returns (none outlives a product: forked section workers stay safe).
+    """
+    n = _threads(len(starts))
+    if n == 1:
+        work(starts)
+        return
+    size = -(-len(starts) // n)
+    chunks = [starts[i: i + size] for i in range(0, len(starts), size)]
+    errors: list[BaseException] = []
+
+    def run(chunk):
+        try:
+            work(chunk)
+        except BaseException as exc:  # re-raised in the caller's thread
+            errors.append(exc)
+
+    helpers = [threading.Thread(target=run, args=(c,), daemon=True) for c in chunks[1:]]
+    for t in helpers:
+        t.start()
+    try:
+        work(chunks[0])
+    finally:
+        for t in helpers:
+            t.join()
+    if errors:
+        raise errors[0]
+
 
 def _lag_kernel(nx: int, ny: int, dx: float, dy: float, contact_modulus: float) -> np.ndarray:
     """Love's kernel for the lags (iy dy, ix dx), 0 <= ix < nx, 0 <= iy < ny [mm/MPa].
@@ -120,14 +164,19 @@ def _lag_kernel(nx: int, ny: int, dx: float, dy: float, contact_modulus: float) 
     yc = (np.arange(ny + 1) - 0.5) * dy
     out = np.empty((ny, nx))
     rows = max(1, FFT_BLOCK_BYTES // (8 * (nx + 1)))  # F's temporaries stay block-sized
-    for r0 in range(0, ny, rows):
-        r1 = min(ny, r0 + rows)
-        f = _love_f(xc[None, :], yc[r0: r1 + 1, None])
-        blk = out[r0:r1]
-        np.subtract(f[1:, 1:], f[:-1, 1:], out=blk)
-        blk -= f[1:, :-1]
-        blk += f[:-1, :-1]
-    out /= math.pi * contact_modulus / 2.0
+    scale = math.pi * contact_modulus / 2.0
+
+    def work(starts):
+        for r0 in starts:
+            r1 = min(ny, r0 + rows)
+            f = _love_f(xc[None, :], yc[r0: r1 + 1, None])
+            blk = out[r0:r1]
+            np.subtract(f[1:, 1:], f[:-1, 1:], out=blk)
+            blk -= f[1:, :-1]
+            blk += f[:-1, :-1]
+            blk /= scale
+
+    _over_blocks(work, list(range(0, ny, rows)))
     return out
 
 
@@ -151,22 +200,30 @@ def _even_spectrum_half(kernel: np.ndarray, my: int, mx: int) -> np.ndarray:
     ny, nx = kernel.shape
     half_x = np.empty((ny, mx // 2 + 1))
     rows = max(1, FFT_BLOCK_BYTES // (16 * mx))
-    ext = np.zeros((rows, mx))
-    for r0 in range(0, ny, rows):
-        r1 = min(ny, r0 + rows)
-        e = ext[: r1 - r0]
-        e[:, :nx] = kernel[r0:r1]
-        e[:, mx - nx + 1:] = kernel[r0:r1, :0:-1]
-        half_x[r0:r1] = scipy.fft.rfft(e, axis=1).real
+
+    def by_rows(starts):
+        ext = np.zeros((rows, mx))
+        for r0 in starts:
+            r1 = min(ny, r0 + rows)
+            e = ext[: r1 - r0]
+            e[:, :nx] = kernel[r0:r1]
+            e[:, mx - nx + 1:] = kernel[r0:r1, :0:-1]
+            half_x[r0:r1] = scipy.fft.rfft(e, axis=1, workers=1).real
+
+    _over_blocks(by_rows, list(range(0, ny, rows)))
     out = np.empty((my // 2 + 1, mx // 2 + 1))
     cols = max(1, FFT_BLOCK_BYTES // (16 * my))
-    ext = np.zeros((my, cols))
-    for c0 in range(0, mx // 2 + 1, cols):
-        c1 = min(mx // 2 + 1, c0 + cols)
-        e = ext[:, : c1 - c0]
-        e[:ny] = half_x[:, c0:c1]
-        e[my - ny + 1:] = half_x[:0:-1, c0:c1]
-        out[:, c0:c1] = scipy.fft.rfft(e, axis=0).real
+
+    def by_columns(starts):
+        ext = np.zeros((my, cols))
+        for c0 in starts:
+            c1 = min(mx // 2 + 1, c0 + cols)
+            e = ext[:, : c1 - c0]
+            e[:ny] = half_x[:, c0:c1]
+            e[my - ny + 1:] = half_x[:0:-1, c0:c1]
+            out[:, c0:c1] = scipy.fft.rfft(e, axis=0, workers=1).real
+
+    _over_blocks(by_columns, list(range(0, mx // 2 + 1, cols)))
     return out
 
 
@@ -313,8 +370,9 @@ class ArealOperator:
         the spectrum, transformed back, the first ny rows kept), then the rows back: the
         padded grid never exists whole, one complex (ny, Nx/2 + 1) array does. ``out``
         (float64, C-contiguous, shape (ny, nx), not ``pressure``) receives u when given.
-        The FFTs use scipy.fft's default worker count: one thread unless the caller sets
-        more with ``scipy.fft.set_workers``.
+        The blocks are shared among scipy.fft's default worker count of threads: one
+        unless the caller sets more with ``scipy.fft.set_workers`` (the answer is
+        bit-identical either way).
         """
         p = np.asarray(pressure, dtype=float)
         if p.shape != self.shape:
@@ -333,26 +391,37 @@ class ArealOperator:
         h = my // 2 + 1
         spec = np.empty((ny, nxh), dtype=complex)
         rows = max(1, FFT_BLOCK_BYTES // (16 * mx))
-        pad = np.zeros((rows, mx))
-        for r0 in range(0, ny, rows):  # x transforms of the zero-padded rows
-            r1 = min(ny, r0 + rows)
-            pad[: r1 - r0, :nx] = p[r0:r1]
-            spec[r0:r1] = scipy.fft.rfft(pad[: r1 - r0], axis=1)
         cols = max(1, FFT_BLOCK_BYTES // (16 * my))
-        col = np.zeros((my, cols), dtype=complex)
-        for c0 in range(0, nxh, cols):  # y transforms, spectrum, back, a column block each
-            c1 = min(nxh, c0 + cols)
-            b = col[:, : c1 - c0]
-            b[:ny] = spec[:, c0:c1]
-            b[ny:] = 0.0
-            t = scipy.fft.fft(b, axis=0, overwrite_x=True)
-            t[:h] *= half[:, c0:c1]
-            t[h:] *= half[my - h: 0: -1, c0:c1]
-            t = scipy.fft.ifft(t, axis=0, overwrite_x=True)
-            spec[:, c0:c1] = t[:ny]
-        for r0 in range(0, ny, rows):  # x transforms back, the first nx columns kept
-            r1 = min(ny, r0 + rows)
-            out[r0:r1] = scipy.fft.irfft(spec[r0:r1], n=mx, axis=1)[:, :nx]
+
+        def rows_forward(starts):  # x transforms of the zero-padded rows
+            pad = np.zeros((rows, mx))
+            for r0 in starts:
+                r1 = min(ny, r0 + rows)
+                pad[: r1 - r0, :nx] = p[r0:r1]
+                spec[r0:r1] = scipy.fft.rfft(pad[: r1 - r0], axis=1, workers=1)
+
+        def columns(starts):  # y transforms, spectrum, back, a column block each
+            col = np.zeros((my, cols), dtype=complex)
+            for c0 in starts:
+                c1 = min(nxh, c0 + cols)
+                b = col[:, : c1 - c0]
+                b[:ny] = spec[:, c0:c1]
+                b[ny:] = 0.0
+                t = scipy.fft.fft(b, axis=0, overwrite_x=True, workers=1)
+                t[:h] *= half[:, c0:c1]
+                t[h:] *= half[my - h: 0: -1, c0:c1]
+                t = scipy.fft.ifft(t, axis=0, overwrite_x=True, workers=1)
+                spec[:, c0:c1] = t[:ny]
+
+        def rows_back(starts):  # x transforms back, the first nx columns kept
+            for r0 in starts:
+                r1 = min(ny, r0 + rows)
+                out[r0:r1] = scipy.fft.irfft(spec[r0:r1], n=mx, axis=1, workers=1)[:, :nx]
+
+        row_starts = list(range(0, ny, rows))
+        _over_blocks(rows_forward, row_starts)
+        _over_blocks(columns, list(range(0, nxh, cols)))
+        _over_blocks(rows_back, row_starts)
         return out
 
     def block(self, index: np.ndarray) -> np.ndarray:

@@ -281,8 +281,19 @@ def areal_attrs(prep: PreparedAreal, command_line: str | None, solver: str) -> d
     return results_areal_attrs(prep, command_line, solver, edge_threshold=AREAL_EDGE_THRESHOLD)
 
 
+def fft_threads(cfg, threads: int | None = None) -> int:
+    """Threads for the map's FFT products (:meth:`ArealOperator.matvec`): ``threads``,
+    else ``--workers`` (``solver.workers``), else every core this process may use. The
+    answer is bit-identical whatever the count (the blocks are fixed)."""
+    from roughcli.runs.pipeline import default_workers
+
+    if threads is None:
+        threads = cfg.solver.workers
+    return max(1, int(threads)) if threads is not None else default_workers()
+
+
 def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
-              on_step_done=None, on_iteration=None) -> ArealResult:
+              on_step_done=None, on_iteration=None, threads: int | None = None) -> ArealResult:
     """Solve the whole map (and the compared sections) and build the result (not written).
 
     Parameters
@@ -295,7 +306,12 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
         Called after the areal solve and after each compared section.
     on_iteration : callable(step, max_iter, residual), optional
         Passed to :func:`~roughcli.solvers.areal.solve_areal` (progress of the areal solve).
+    threads : int, optional
+        Threads of the FFT products (:func:`fft_threads`; default: ``--workers`` or every
+        core).
     """
+    import scipy.fft
+
     from roughcli.solvers.areal import solve_areal
 
     cfg = prep.base.config
@@ -303,11 +319,13 @@ def run_areal(prep: PreparedAreal, *, command_line: str | None = None,
     # (not overlapped with the result file's imports in a thread: measured with
     # benchmarks/bench_startup.py, the import thread's hold on the interpreter lock slowed
     # the solve by more than the import took; README "Speed")
-    op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
-    solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
-                           hardness=cfg.body1.hardness,  # None until [body1] hardness exists
-                           tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
-                           on_iteration=on_iteration)
+    with scipy.fft.set_workers(fft_threads(cfg, threads)):
+        op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus,
+                           prep.boundary)
+        solution = solve_areal(op, prep.gap, g0=prep.g0, force=prep.force,
+                               hardness=cfg.body1.hardness,
+                               tol=cfg.solver.tol, max_iter=cfg.solver.max_iter,
+                               on_iteration=on_iteration)
     total = 1 + int(prep.section_rows.size)
     if on_step_done:
         on_step_done(1, total, solution)

@@ -26,7 +26,7 @@ import numpy as np
 from roughcli.config import RunConfig
 from roughcli.errors import ParameterError, SolverError
 from roughcli.results.attrs import areal_sweep_attrs
-from roughcli.runs.areal import AREAL_EDGE_THRESHOLD, PreparedAreal, prepare_areal
+from roughcli.runs.areal import AREAL_EDGE_THRESHOLD, PreparedAreal, fft_threads, prepare_areal
 from roughcli.runs.sweep import frozen_set_step
 
 __all__ = ["check_areal_steps", "prepare_areal_sweep", "predict_areal_start",
@@ -121,7 +121,7 @@ def predict_areal_start(op, solution, stiffness: float, response, control: str,
 
 def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=None,
                     on_step_done=None, command_line: str | None = None,
-                    prepared: PreparedAreal | None = None):
+                    prepared: PreparedAreal | None = None, threads: int | None = None):
     """Sweep the whole map of ``path`` over ``mean_pressures`` or ``approaches``.
 
     Parameters
@@ -140,12 +140,16 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
         Recorded in the ``history`` attribute.
     prepared : PreparedAreal, optional
         From :func:`prepare_areal_sweep` with the same steps (skips reading again).
+    threads : int, optional
+        Threads of the FFT products (:func:`roughcli.runs.areal.fft_threads`).
 
     Returns
     -------
     xarray.Dataset
         Dimension ``step``; see :func:`roughcli.results.curves.areal_sweep_dataset`.
     """
+    import scipy.fft
+
     from roughcli.contact.areal import ArealOperator
     from roughcli.results.areal import areal_result
     from roughcli.results.curves import areal_rms_slope, areal_sweep_dataset, fd_check, fit_kappa
@@ -157,49 +161,50 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
     cfg = prep.base.config
     hm = prep.base.heightmap
     hardness = cfg.body1.hardness
-    op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
-    x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
-    y = np.arange(hm.ny) * hm.dy
-    records, sets, flows = [], [], []
-    start = None
-    solver_name = "areal"
-    if cfg.get("flow.factors"):  # flow factors per step (SPEC Sec. 13)
-        from roughcli.results.flow import step_flow_factors, surface_sigma, with_flow_factors
+    with scipy.fft.set_workers(fft_threads(cfg, threads)):
+        op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
+        x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
+        y = np.arange(hm.ny) * hm.dy
+        records, sets, flows = [], [], []
+        start = None
+        solver_name = "areal"
+        if cfg.get("flow.factors"):  # flow factors per step (SPEC Sec. 13)
+            from roughcli.results.flow import step_flow_factors, surface_sigma, with_flow_factors
 
-        sigma = surface_sigma(prep.heights)
-    for j, value in enumerate(steps):
-        kwargs = ({"force": float(value) * op.area} if control == "load"
-                  else {"g0": float(value)})
-        solution = solve_areal(op, prep.gap, hardness=hardness, tol=cfg.solver.tol,
-                               max_iter=cfg.solver.max_iter, initial_pressure=start,
-                               **kwargs)
-        solver_name = solution.solver
-        record = dict(areal_result(solution, x, y, hm.dx, hm.dy, None, {}).scalars)
-        if solution.success:
-            active = solution.contact & ~solution.plastic
-            response = None
-            try:
-                record["stiffness"], response = areal_stiffness(op, active)
-            except SolverError:  # K_AA not positive definite to round-off: recorded as NaN
+            sigma = surface_sigma(prep.heights)
+        for j, value in enumerate(steps):
+            kwargs = ({"force": float(value) * op.area} if control == "load"
+                      else {"g0": float(value)})
+            solution = solve_areal(op, prep.gap, hardness=hardness, tol=cfg.solver.tol,
+                                   max_iter=cfg.solver.max_iter, initial_pressure=start,
+                                   **kwargs)
+            solver_name = solution.solver
+            record = dict(areal_result(solution, x, y, hm.dx, hm.dy, None, {}).scalars)
+            if solution.success:
+                active = solution.contact & ~solution.plastic
+                response = None
+                try:
+                    record["stiffness"], response = areal_stiffness(op, active)
+                except SolverError:  # K_AA not positive definite to round-off: recorded as NaN
+                    record["stiffness"] = math.nan
+                start = None
+                if j + 1 < steps.size:
+                    target = float(steps[j + 1]) * (op.area if control == "load" else 1.0)
+                    start = predict_areal_start(op, solution, record["stiffness"], response,
+                                                control, target, hardness)
+                sets.append(solution.contact)
+            else:
                 record["stiffness"] = math.nan
-            start = (predict_areal_start(op, solution, record["stiffness"], response,
-                                         control, float(steps[j + 1]) * (op.area if control
-                                                                         == "load" else 1.0),
-                                         hardness)
-                     if j + 1 < steps.size else None)
-            sets.append(solution.contact)
-        else:
-            record["stiffness"] = math.nan
-            start = None  # after a failed step the next starts cold
-            sets.append(None)
-        if cfg.get("flow.factors"):
-            flows.append(step_flow_factors(
-                solution, hm.dx, hm.dy, sigma, step=j,
-                load=(f"mean pressure {float(value):.4g} MPa" if control == "load"
-                      else f"g0 {float(value):.4g} mm")))
-        records.append(record)
-        if on_step_done:
-            on_step_done(j + 1, steps.size, record)
+                start = None  # after a failed step the next starts cold
+                sets.append(None)
+            if cfg.get("flow.factors"):
+                flows.append(step_flow_factors(
+                    solution, hm.dx, hm.dy, sigma, step=j,
+                    load=(f"mean pressure {float(value):.4g} MPa" if control == "load"
+                          else f"g0 {float(value):.4g} mm")))
+            records.append(record)
+            if on_step_done:
+                on_step_done(j + 1, steps.size, record)
     same = [a is not None and b is not None and np.array_equal(a, b)
             for a, b in zip(sets[:-1], sets[1:], strict=True)]
     force = [r["force"] for r in records]

@@ -47,6 +47,7 @@ from roughcli.runs.batch_dataset import (
     split_run_attrs,
 )
 from roughcli.runs.executors import executor_target, get_executor
+from roughcli.runs.pipeline import default_workers
 
 __all__ = ["ArealFileRecord", "run_areal_batch", "areal_sweep_of", "with_areal_sweep"]
 
@@ -117,8 +118,11 @@ def _scalars_dataset(scalars: dict):
     return xr.Dataset(data)
 
 
-def _areal_task(name: str, cfg: RunConfig, command_line: str) -> ArealFileRecord:
-    """Task: one file's ``solve --areal`` or ``sweep --areal``; an error record if it fails."""
+def _areal_task(name: str, cfg: RunConfig, command_line: str,
+                threads: int = 1) -> ArealFileRecord:
+    """Task: one file's ``solve --areal`` or ``sweep --areal``; an error record if it fails.
+
+    ``threads``: of its FFT products (the cores left to each of the batch's processes)."""
     from roughcli.runs.areal import prepare_areal, run_areal
     from roughcli.runs.areal_sweep import prepare_areal_sweep, run_areal_sweep
 
@@ -128,13 +132,14 @@ def _areal_task(name: str, cfg: RunConfig, command_line: str) -> ArealFileRecord
     try:
         if sweep is None:
             prep = prepare_areal(path, base)
-            result = run_areal(prep, command_line=command_line)
+            result = run_areal(prep, command_line=command_line, threads=threads)
             ds, attrs = _scalars_dataset(result.scalars), dict(result.attrs)
         else:
             control, steps = sweep
             prep = prepare_areal_sweep(path, base, control, steps)
             kwargs = ({"mean_pressures": steps} if control == "load" else {"approaches": steps})
-            ds = run_areal_sweep(path, base, command_line=command_line, prepared=prep, **kwargs)
+            ds = run_areal_sweep(path, base, command_line=command_line, prepared=prep,
+                                 threads=threads, **kwargs)
             attrs, ds.attrs = dict(ds.attrs), {}
     except (RoughContactError, OSError) as exc:
         detail = str(exc) if isinstance(exc, RoughContactError) else (
@@ -346,10 +351,13 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     if todo:
         backend = (get_executor("local", workers, tasks=len(todo)) if kind == "local"
                    else get_executor("dask", workers, dask=target))
+    # a local pool shares this machine's cores among its processes; a Dask worker's
+    # tasks run one thread each (the cluster sets how many run at once)
+    threads = max(1, default_workers() // workers) if kind == "local" else 1
     pending = {}
     try:
         for i in todo:
-            pending[backend.submit(_areal_task, names[i], cfg, command_line)] = i
+            pending[backend.submit(_areal_task, names[i], cfg, command_line, threads)] = i
         while pending:
             for f in backend.wait_first(list(pending)):
                 finish(pending.pop(f), f.result())
