@@ -1,4 +1,4 @@
-from roughcli.cli import main
+from roughcli.cli import console_main
 
 if __name__ == "__main__":  # guard: dask/multiprocessing workers re-import __main__
-    main()
+    console_main()

@@ -232,3 +232,63 @@ print(pycompat.array_type("dask")[0].__module__)  # xarray's own answer again: t
                     reason="dask not installed")
 def test_the_block_leaves_xarrays_cache_as_it_was():
     assert _run(_CACHE_AFTER).splitlines() == ["True False False", "dask.array.core"]
+
+
+# --- the exit without the interpreter's teardown ------------------------------------------
+
+_EXIT_PROBE = """
+import atexit, sys, threading, time
+class Finalised:
+    def __del__(self):
+        sys.stderr.write("finalised\\n")
+keep = Finalised()  # freed by the interpreter's teardown only
+atexit.register(lambda: sys.stderr.write("atexit ran\\n"))
+if {thread!r}:
+    def late():
+        time.sleep(0.3)
+        open({marker!r}, "w").write("done")
+    threading.Thread(target=late).start()
+sys.argv = ["roughcontact", *{args!r}]
+from roughcli.cli import console_main
+console_main()
+"""
+
+
+def _probe(tmp_path, args, thread=False):
+    code = _EXIT_PROBE.format(thread=thread, marker=str(tmp_path / "marker"),
+                              args=[str(a) for a in args])
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=REPO, env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
+
+
+def test_the_console_script_exits_without_teardown_and_loses_nothing(tmp_path):
+    """console_main: the atexit handlers run, every stdout row reaches the pipe, the file
+    is complete, the exit code is the command's; the teardown (which would free
+    ``keep``) is skipped."""
+    import xarray as xr
+
+    out = tmp_path / "m.nc"
+    r = _probe(tmp_path, ["solve", LINER, "--config", CONFIG, "--every", "50", "-o", out,
+                          "-q", "--format", "csv"])
+    assert r.returncode == 0, r.stderr
+    assert "atexit ran" in r.stderr
+    assert "finalised" not in r.stderr
+    rows = r.stdout.splitlines()
+    assert rows[0].startswith("y,row,force,")
+    with xr.open_dataset(out) as ds:
+        assert len(rows) == 1 + ds.sizes["section"] == 1 + 15
+    bad = _probe(tmp_path, ["solve", tmp_path / "nope.h5"])
+    assert bad.returncode == 2
+    assert bad.stderr.splitlines()[0] == (f"roughcontact: error: input file "
+                                          f"'{tmp_path / 'nope.h5'}' does not exist: "
+                                          f"check the path")
+    assert "atexit ran" in bad.stderr and "finalised" not in bad.stderr
+
+
+def test_the_console_script_tears_down_normally_while_a_thread_runs(tmp_path):
+    """Another thread alive at the end: the ordinary exit, which waits for it."""
+    r = _probe(tmp_path, ["--version"], thread=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("roughcontact ")
+    assert (tmp_path / "marker").read_text() == "done"
+    assert "finalised" in r.stderr and "atexit ran" in r.stderr

@@ -17,9 +17,9 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from roughcli.cli._entry import main  # noqa: E402  (light: the signal policy comes first)
+from roughcli.cli._entry import console_main, main  # noqa: E402  (light: signal policy first)
 
-__all__ = ["app", "main", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
+__all__ = ["app", "main", "console_main", "EXIT_OK", "EXIT_FAILED_SECTIONS", "EXIT_BAD_INPUT",
            "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
 
 
@@ -27,7 +27,7 @@ def __getattr__(name):
     """``app`` (every command registered) and the exit codes, imported on first use, so
     that the console-script entry (:func:`main`) installs its signal policy before typer,
     rich and numpy load."""
-    if name in __all__:
+    if name in __all__ and name not in ("main", "console_main"):
         import roughcli.cli.commands  # noqa: F401  (registers the commands)
         from roughcli.cli import _app
 

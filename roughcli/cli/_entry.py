@@ -5,6 +5,9 @@ it imports the commands (typer, rich and, through them, numpy) and runs one; the
 handlers are back when it returns. Whatever the moment of a SIGINT or SIGTERM -- imports,
 argument parsing, reading, solving, writing, printing the table -- the process ends with
 one line on stderr and exit 130 or 143, never a traceback.
+
+The console script (and ``python -m roughcli``) calls :func:`console_main`: :func:`main`,
+then the exit without the interpreter's teardown (:func:`exit_now`).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import signal
 import sys
 
-__all__ = ["main"]
+__all__ = ["main", "console_main", "exit_now"]
 
 
 def _stop_line(signum: int) -> str:
@@ -80,3 +83,41 @@ def main():
     finally:
         _signals.restore(old)
     sys.exit(code)
+
+
+def exit_now(code: int) -> None:
+    """End the process with ``code`` once its work is done, skipping the teardown.
+
+    After the command returns, CPython's finalisation frees every module and object one
+    by one: 0.33-0.40 s of the map command's ~2.4 s (numpy, scipy, xarray, pandas, h5py;
+    ``benchmarks/bench_startup.py``) that no one waits for. So the streams are flushed,
+    the atexit handlers run (temporary directories, multiprocessing, h5py) and
+    ``os._exit`` ends the process. Where that could lose something it is not done and
+    ``sys.exit`` runs the full teardown: another thread is still alive (a Dask cluster's,
+    a writer's) or a stream cannot be flushed (a closed pipe: the normal path reports it
+    as before).
+    """
+    import atexit
+    import os
+    import threading
+
+    if threading.active_count() > 1:
+        sys.exit(code)
+    try:
+        atexit._run_exitfuncs()
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except BaseException:  # noqa: BLE001 -- the ordinary exit reports it as it always did
+        sys.exit(code)
+    os._exit(code)
+
+
+def console_main() -> None:
+    """The ``roughcontact`` console script: :func:`main`, then :func:`exit_now`."""
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    exit_now(code)
