@@ -161,14 +161,14 @@ def test_meanwhile_runs_in_a_thread_only_beside_workers():
 
 _MAP_COMMAND = """
 import sys
-sys.argv = ["roughcontact", "solve", {liner!r}, "--config", {config!r}, "--every", "5",
+sys.argv = ["roughcontact", "solve", {liner!r}, "--config", {config!r}, *{extra!r},
             "-o", {out!r}, "-q"]
 from roughcli.cli._app import main
 try:
     main()
 except SystemExit as exc:
     assert not exc.code, exc.code
-print("dask.array" in sys.modules)
+print("dask.array" in sys.modules, "dask" in sys.modules)
 """
 
 
@@ -181,15 +181,26 @@ def _run(code: str) -> str:
 
 @pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
                     reason="dask not installed: nothing to avoid")
-def test_the_map_command_does_not_import_dask_array(tmp_path):
-    out = _run(_MAP_COMMAND.format(liner=str(LINER), config=str(CONFIG),
-                                   out=str(tmp_path / "m.nc")))
-    assert out.split() == ["False"]
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed: nothing to avoid")
+def test_the_map_and_areal_commands_import_no_dask(tmp_path):
+    """Neither dask.array (xarray's duck-array check) nor dask's top level (its
+    is_dask_collection, asked of index coordinates and text variables) is imported."""
     import xarray as xr
 
+    out = _run(_MAP_COMMAND.format(liner=str(LINER), config=str(CONFIG), extra=["--every", "5"],
+                                   out=str(tmp_path / "m.nc")))
+    assert out.split() == ["False", "False"]
     with xr.open_dataset(tmp_path / "m.nc", engine="h5netcdf") as ds:
         assert ds.sizes["section"] == 141  # written, and readable
         assert set(ds.status_message.values) == {"converged"}
+    out = _run(_MAP_COMMAND.format(
+        liner=str(LINER), config=str(CONFIG), out=str(tmp_path / "a.nc"),
+        extra=["--areal", "--mean-pressure", "10", "--fields", "--sections", "0.2"]))
+    assert out.split() == ["False", "False"]
+    with xr.open_dataset(tmp_path / "a.nc", engine="h5netcdf") as ds:
+        assert ds.pressure.shape == (702, 702)
+        assert str(ds.status_message.values) == "converged"
 
 
 _DASK_AFTER = """
@@ -224,6 +235,11 @@ with no_dask_import():
     xr.Variable("x", [1.0, 2.0])
     inside = "dask" in pycompat._cached_duck_array_modules
 print(inside, "dask" in pycompat._cached_duck_array_modules, "dask.array" in sys.modules)
+from xarray.namedarray import utils
+original = utils.is_dask_collection
+with no_dask_import():
+    swapped = utils.is_dask_collection is not original
+print(swapped, utils.is_dask_collection is original, "dask" in sys.modules)
 print(pycompat.array_type("dask")[0].__module__)  # xarray's own answer again: the import
 """
 
@@ -231,7 +247,8 @@ print(pycompat.array_type("dask")[0].__module__)  # xarray's own answer again: t
 @pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
                     reason="dask not installed")
 def test_the_block_leaves_xarrays_cache_as_it_was():
-    assert _run(_CACHE_AFTER).splitlines() == ["True False False", "dask.array.core"]
+    assert _run(_CACHE_AFTER).splitlines() == ["True False False", "True True False",
+                                                "dask.array.core"]
 
 
 # --- the exit without the interpreter's teardown ------------------------------------------

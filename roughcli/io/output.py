@@ -221,21 +221,16 @@ def _link_new(tmp: str, path: Path) -> None:
 
 
 def import_writer() -> None:
-    """Import what building and writing a result needs (xarray, pandas, h5netcdf and, when
-    installed, dask's top level, which xarray's writer asks whether an array is a dask
-    collection): ~0.45 s of CPU that :func:`roughcli.runs.pipeline.run` spends in a thread
-    while worker processes solve, instead of after them. Importing twice is harmless, so
-    a failure here is left to the import that needs the module (same error, same place).
+    """Import what building and writing a result needs (xarray, pandas, h5netcdf): ~0.45 s
+    of CPU that :func:`roughcli.runs.pipeline.run` spends in a thread while worker
+    processes solve, instead of after them (dask is not needed:
+    :func:`roughcli.results.lazy_dask.no_dask_import`). Importing twice is harmless, so a
+    failure here is left to the import that needs the module (same error, same place).
     """
-    import importlib.util
-
     try:
         import h5netcdf  # noqa: F401
         import xarray  # noqa: F401
         from xarray.backends import H5NetCDFStore  # noqa: F401
-
-        if importlib.util.find_spec("dask") is not None:
-            import dask  # noqa: F401
     except Exception:  # noqa: BLE001 -- re-raised where the module is used
         return
 

@@ -1,4 +1,4 @@
-"""Build and write numpy-backed xarray datasets without importing dask.array.
+"""Build and write numpy-backed xarray datasets without importing dask.array or dask.
 
 xarray asks "is this a dask array?" of every array it wraps (``Variable.__init__`` ->
 ``as_compatible_data``, also inside its NetCDF encoders) through
@@ -15,6 +15,8 @@ dask array from another thread is still recognised). Nothing else of xarray chan
 block restores xarray's cache on leaving it (a later check imports dask.array as before),
 and it does nothing when dask.array is already imported or xarray's cache is not where
 this xarray version keeps it (then dask is imported as before: slower, never wrong).
+The same holds for xarray's ``is_dask_collection`` (which imports dask's top level, 0.2 s
+more): while the block runs it answers False unless ``dask.base`` is loaded.
 ``tests/test_startup.py`` checks both halves: the map command imports no dask.array, and
 dask-backed data inside and after the block still works.
 """
@@ -71,10 +73,46 @@ def _entry_class(module_class):
 
 @contextlib.contextmanager
 def no_dask_import():
-    """While the block runs, xarray's dask-array check does not import dask.array."""
-    if "dask.array" in sys.modules:  # nothing to save: xarray's own check is cheap now
+    """While the block runs, xarray's dask checks import neither dask.array nor dask."""
+    with contextlib.ExitStack() as stack:
+        if "dask.array" not in sys.modules:  # else xarray's own check is cheap now
+            stack.enter_context(_lazy_array_type())
+        if "dask" not in sys.modules:
+            stack.enter_context(_lazy_collection_check())
         yield
+
+
+def _lazy_dask_collection(x) -> bool:
+    """``dask.base.is_dask_collection(x)`` if dask is loaded, else False (no dask graph
+    can exist before dask.base is imported: every dask collection module imports it)."""
+    base = sys.modules.get("dask.base")
+    return base is not None and bool(base.is_dask_collection(x))
+
+
+@contextlib.contextmanager
+def _lazy_collection_check():
+    """xarray's ``is_dask_collection`` (asked of the data of every index coordinate and of
+    every text variable it encodes) answered by :func:`_lazy_dask_collection`: the real
+    one imports dask's top level when dask is installed, 0.2 s of CPU."""
+    import importlib.util
+
+    from xarray.namedarray import utils
+
+    original = getattr(utils, "is_dask_collection", None)
+    if not callable(original) or importlib.util.find_spec("dask") is None:
+        yield  # another xarray layout, or no dask (then the check is cheap)
         return
+    utils.is_dask_collection = _lazy_dask_collection
+    try:
+        yield
+    finally:
+        if utils.is_dask_collection is _lazy_dask_collection:
+            utils.is_dask_collection = original
+
+
+@contextlib.contextmanager
+def _lazy_array_type():
+    """xarray's cached record of the dask module with its array type answered lazily."""
     import importlib.util
 
     from xarray.namedarray import pycompat
