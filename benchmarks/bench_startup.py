@@ -48,9 +48,10 @@ Where the map command's time went, before (main at 319ef39, ``python
     total                                          2.48             1.53        2.39
 
 The whole command (``--only map --repeat 5``, load 1.0): 2.14 s wall, 3.03 s CPU against
-3.09 s and 3.09 s. The rest of its wall time beyond the phases: ~0.05 s starting Python,
-~0.15 s typer, and 0.33 to 0.40 s of interpreter teardown after the command returned
-(README "Speed").
+3.09 s and 3.09 s at that stop; at the next (the console script's exit without teardown,
+no dask import; load 1.3): 2.06 s and 3.00 s against 2.53 s and 3.50 s. The rest of its
+wall time beyond the phases: ~0.05 s starting Python and ~0.15 s typer (the 0.33 to
+0.40 s of interpreter teardown after the command returned is skipped now; README "Speed").
 """
 
 from __future__ import annotations
