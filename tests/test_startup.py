@@ -161,7 +161,7 @@ def test_meanwhile_runs_in_a_thread_only_beside_workers():
 
 _MAP_COMMAND = """
 import sys
-sys.argv = ["roughcontact", "solve", {liner!r}, "--config", {config!r}, *{extra!r},
+sys.argv = ["roughcontact", {command!r}, {liner!r}, "--config", {config!r}, *{extra!r},
             "-o", {out!r}, "-q"]
 from roughcli.cli._app import main
 try:
@@ -188,19 +188,39 @@ def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     is_dask_collection, asked of index coordinates and text variables) is imported."""
     import xarray as xr
 
-    out = _run(_MAP_COMMAND.format(liner=str(LINER), config=str(CONFIG), extra=["--every", "5"],
-                                   out=str(tmp_path / "m.nc")))
-    assert out.split() == ["False", "False"]
+    def run(command, out, *extra):
+        return _run(_MAP_COMMAND.format(command=command, liner=str(LINER), config=str(CONFIG),
+                                        extra=list(extra), out=str(tmp_path / out))).split()
+
+    assert run("solve", "m.nc", "--every", "5") == ["False", "False"]
     with xr.open_dataset(tmp_path / "m.nc", engine="h5netcdf") as ds:
         assert ds.sizes["section"] == 141  # written, and readable
         assert set(ds.status_message.values) == {"converged"}
-    out = _run(_MAP_COMMAND.format(
-        liner=str(LINER), config=str(CONFIG), out=str(tmp_path / "a.nc"),
-        extra=["--areal", "--mean-pressure", "10", "--fields", "--sections", "0.2"]))
-    assert out.split() == ["False", "False"]
+    assert run("solve", "a.nc", "--areal", "--mean-pressure", "10", "--fields",
+               "--sections", "0.2") == ["False", "False"]
     with xr.open_dataset(tmp_path / "a.nc", engine="h5netcdf") as ds:
         assert ds.pressure.shape == (702, 702)
         assert str(ds.status_message.values) == "converged"
+    # a sweep with its contact laws, a local batch, and summary reading them back
+    assert run("sweep", "s.nc", "--every", "100", "--loads", "1:50:log3") == ["False", "False"]
+    assert run("batch", "b.nc", "--every", "100", "--workers", "1") == ["False", "False"]
+    summary = _run(_SUMMARY.format(path=str(tmp_path / "s.nc"))).splitlines()
+    assert summary[-1] == "False False"
+    assert summary[0].startswith("y,row,step,")
+    with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
+        assert ds.sizes["file"] == 1 and ds.sizes["section"] == 8
+
+
+_SUMMARY = """
+import sys
+sys.argv = ["roughcontact", "summary", {path!r}, "--format", "csv"]
+from roughcli.cli._app import main
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print("dask.array" in sys.modules, "dask" in sys.modules)
+"""
 
 
 _DASK_AFTER = """

@@ -84,9 +84,11 @@ def open_result(path, *, allow_batch: bool = False):
         raise InputFileError(f"result file {str(path)!r} does not exist: check the path")
     if path.is_dir():
         raise InputFileError(f"result {str(path)!r} is a folder: give a .nc file from solve")
+    from roughcli.results.lazy_dask import no_dask_import
+
     try:
-        with warnings.catch_warnings():  # h5netcdf's phony_dims notice on plain HDF5 files
-            warnings.simplefilter("ignore")
+        with warnings.catch_warnings(), no_dask_import():  # (numpy data: no dask import)
+            warnings.simplefilter("ignore")  # h5netcdf's phony_dims notice on plain HDF5
             with xr.open_dataset(path, engine=NETCDF_ENGINE) as ds:
                 ds = ds.load()
     except Exception as exc:  # h5py/h5netcdf raise OSError, ValueError, KeyError...

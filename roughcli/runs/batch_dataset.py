@@ -285,10 +285,12 @@ def load_batch(path):
     import xarray as xr
 
     from roughcli.io.output import NETCDF_ENGINE
+    from roughcli.results.lazy_dask import no_dask_import
 
     path = Path(path)
     try:
-        ds = xr.load_dataset(path, engine=NETCDF_ENGINE)
+        with no_dask_import():  # read into numpy: xarray need not import dask to see it
+            ds = xr.load_dataset(path, engine=NETCDF_ENGINE)
     except (OSError, ValueError) as exc:
         raise InputFormatError(f"{str(path)!r} is not a readable NetCDF results file: {exc}") from None
     if "file" not in ds.dims or "batch_config" not in ds.attrs:
@@ -326,6 +328,13 @@ def combine_records(records, cfg: RunConfig, *, previous=None, command_line: str
     previous entry; the other records follow in order. ``skipped`` records are taken from
     ``previous``.
     """
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy-backed records: xarray need not import dask to see it
+        return _combine_records(records, cfg, previous, command_line)
+
+
+def _combine_records(records, cfg: RunConfig, previous, command_line: str):
     from roughcli.runs.sweep import sweep_of
 
     names, parts = ([], []) if previous is None else _split_batch(previous)

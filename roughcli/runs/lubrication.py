@@ -39,8 +39,11 @@ def with_contact_laws(ds, prep, heights, nominal: float):
     else:
         sigma = surface_sq(heights)
     ks = check_conductivities(cfg.get("body1.conductivity"), cfg.get("body2.conductivity"))
-    return add_contact_laws(ds, sigma=sigma, contact_modulus=prep.contact_modulus,
-                            nominal=nominal, conductivities=ks)
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy arrays only: xarray need not import dask to see it
+        return add_contact_laws(ds, sigma=sigma, contact_modulus=prep.contact_modulus,
+                                nominal=nominal, conductivities=ks)
 
 
 def with_areal_conductance(result, op, solution, prep):
