@@ -294,8 +294,10 @@ class Solver:
         None, "", "Processes for sections (default: 1 for small fast-solver jobs, else the "
         "machine's cores); with --areal, threads of the map's FFT products (default: the "
         "machine's cores; the answer does not depend on it).",
-        cli_help={"batch": "Processes (per file) for the local pool or --dask local (default: "
-                           "the machine's cores)."})
+        cli_help={"batch": "Processes of the local pool, or workers of --dask local (default: "
+                           "the machine's cores; with --areal one local process whose FFT "
+                           "products use every core, N processes share the cores as threads, "
+                           "and --dask local starts one single-threaded worker per core)."})
     memory_budget: float = param(
         2048.0, "MiB", "Refuse a request whose solve would need more than this many MiB (the "
         "chosen sections held together, or the whole map with --areal; default: 2048).",

@@ -364,3 +364,23 @@ def test_contact_law_table_of_a_batch_is_one_line(swept, tmp_path):
     assert r.exit_code == 2, err
     assert err.count("roughcontact: error:") == 1 and "Traceback" not in err
     assert "is a batch of 3 files: the contact-law table is per sweep file" in err
+
+
+def test_the_processes_started_share_the_cores_as_fft_threads(maps, cfg_p, monkeypatch):
+    """One file with --workers 2 runs in this process (the pool never starts more
+    processes than files), so its FFT products get every core, not cores // 2."""
+    import roughcli.runs.areal as areal_mod
+    from roughcli.runs.pipeline import default_workers
+
+    seen = []
+    real = areal_mod.run_areal
+
+    def spy(prep, **kwargs):
+        seen.append(kwargs.get("threads"))
+        return real(prep, **kwargs)
+
+    monkeypatch.setattr(areal_mod, "run_areal", spy)
+    ds = run_areal_batch(maps[:1], cfg_p, workers=2)
+    assert seen == [default_workers()]
+    single = run_areal(prepare_areal(maps[0], cfg_p)).to_dataset()
+    assert float(ds["force"].values[0]) == float(single["force"])

@@ -111,6 +111,7 @@ def batch(
     from roughcli.cli._usage import build_run
     from roughcli.io.output import check_output_path, target_state, write_netcdf
     from roughcli.runs.batch import expand_inputs, require_dask, run_batch
+    from roughcli.runs.pipeline import default_workers
 
     cfg = guarded(debug, build_run, config, command="batch", areal=areal, run=run)
     paths = guarded(debug, expand_inputs, inputs)
@@ -131,7 +132,9 @@ def batch(
         from roughcli.runs.batch_areal import run_areal_batch
 
         run_batch_ = run_areal_batch
-        kwargs["workers"] = workers or 1  # a whole map per process: one unless asked
+        # a whole map per task: one local process (its FFT products on every core), or
+        # one single-threaded Dask worker per core, unless asked
+        kwargs["workers"] = workers or (default_workers() if dask == "local" else 1)
     else:
         run_batch_ = run_batch
     steps = len(next(iter(sweep_steps.values()))) if sweep_steps else 0

@@ -351,9 +351,11 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     if todo:
         backend = (get_executor("local", workers, tasks=len(todo)) if kind == "local"
                    else get_executor("dask", workers, dask=target))
-    # a local pool shares this machine's cores among its processes; a Dask worker's
-    # tasks run one thread each (the cluster sets how many run at once)
-    threads = max(1, default_workers() // workers) if kind == "local" else 1
+    # a local pool shares this machine's cores among the processes it starts (never more
+    # than the files to solve); a Dask worker's tasks run one thread each (the cluster
+    # sets how many run at once)
+    threads = (max(1, default_workers() // max(1, min(workers, len(todo))))
+               if kind == "local" else 1)
     pending = {}
     try:
         for i in todo:
