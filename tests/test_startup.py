@@ -329,3 +329,22 @@ def test_the_console_script_tears_down_normally_while_a_thread_runs(tmp_path):
     assert r.stdout.startswith("roughcontact ")
     assert (tmp_path / "marker").read_text() == "done"
     assert "finalised" in r.stderr and "atexit ran" in r.stderr
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed")
+def test_write_netcdf_writes_the_values_of_dask_backed_data(tmp_path):
+    """The store is filled without xarray's dask writer, so dask data is computed first:
+    the file holds the values, not fill values (a library user's chunked dataset)."""
+    import dask.array as da
+    import xarray as xr
+
+    from roughcli.io.output import write_netcdf
+
+    lazy = xr.Dataset({"b": ("x", da.arange(5, chunks=2).astype(float) * 1.5),
+                       "c": ("x", np.arange(5.0))})
+    write_netcdf(lazy, tmp_path / "d.nc")
+    with xr.open_dataset(tmp_path / "d.nc", engine="h5netcdf") as ds:
+        assert ds["b"].values.tolist() == [0.0, 1.5, 3.0, 4.5, 6.0]
+        assert ds["c"].values.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert lazy["b"].chunks == ((2, 2, 1),)  # the caller's dataset is left lazy

@@ -305,9 +305,14 @@ def write_netcdf(ds, path, *, overwrite: bool = False, compress: bool = False,
     ``expect``: :func:`target_state` of ``path`` when the work started (see
     :func:`atomic_write`). A dataset of at most :data:`BUFFERED_WRITE_LIMIT` bytes is
     encoded in memory first; a larger one is written directly after checking that the
-    folder has room for it.
+    folder has room for it. Dask-backed variables are computed first (in memory).
     """
     path = check_output_path(path, overwrite)
+    if any(v.chunks is not None for v in ds.variables.values()):
+        # dask-backed data (a library user's dataset): computed here, since the store is
+        # filled without xarray's dask writer (_dump), which would leave those variables
+        # as fill values in the file
+        ds = ds.compute()
     encoding = _encoding(ds, compress)
 
     def write(tmp):
