@@ -192,3 +192,32 @@ def test_entry_restores_the_handlers(monkeypatch, capsys):
     assert capsys.readouterr().out.startswith("roughcontact ")
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
             sys.unraisablehook) == before
+
+
+def test_a_repeated_signal_within_the_grace_is_recorded_not_raised(monkeypatch):
+    """Real signals to this process under the policy: the first raises, a second within
+    REPEAT_GRACE_S is only recorded (the first one's clean-up goes on), one after it
+    raises again."""
+    import time
+
+    from roughcli.cli import _signals
+
+    old = _signals.install()
+    try:
+        with pytest.raises(_signals.Terminated):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1)  # the handler runs here
+        try:
+            os.kill(os.getpid(), signal.SIGINT)  # within the grace: no KeyboardInterrupt
+            time.sleep(0.01)
+        except KeyboardInterrupt:
+            pytest.fail("the repeated signal within the grace raised")
+        assert _signals.received() == signal.SIGTERM
+        assert _signals._received == [signal.SIGTERM, signal.SIGINT]
+        monkeypatch.setattr(_signals, "REPEAT_GRACE_S", 0.0)  # the grace is over
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+    finally:
+        _signals.restore(old)
+        _signals.reset()

@@ -48,9 +48,9 @@ def marked(*args):
 import roughcli.cli.batch, roughcli.cli.solve  # bound the name at import: patch it there
 for module in (options, roughcli.cli.solve, roughcli.cli.batch):
     module.progress_callback = marked
-from roughcli.cli._app import main
+from roughcli.cli import console_main  # the console script's own entry
 sys.argv = ["roughcontact", *sys.argv[1:]]
-main()
+console_main()
 """
 
 

@@ -114,10 +114,17 @@ def exit_now(code: int) -> None:
 
 
 def console_main() -> None:
-    """The ``roughcontact`` console script: :func:`main`, then :func:`exit_now`."""
+    """The ``roughcontact`` console script: :func:`main`, then :func:`exit_now`.
+
+    Once :func:`main` has returned (its handlers restored) the exit code is decided: a
+    SIGINT or SIGTERM arriving now (the same stop sent twice, as ``timeout(1)`` does)
+    is ignored instead of killing the process with the signal's default action.
+    """
     try:
         main()
         code = 0
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
     exit_now(code)

@@ -12,12 +12,19 @@ The commands never install handlers.
   signal handled inside a weakref callback or a ``__del__``, which Python reports as
   "Exception ignored in ..."), the entry still ends with the signal's exit code, and the
   "Exception ignored" report of our own exception is not printed.
+- A signal within :data:`REPEAT_GRACE_S` of the first is recorded only: the first one's
+  exception is already ending the run, and its clean-up (a batch saves the finished
+  files) must not be cut short by the same stop delivered twice -- ``timeout(1)`` sends
+  its signal to the command and then to the command's process group, and a terminal's
+  Ctrl-C pressed twice does the same. A later one raises again (a deliberate second
+  request, e.g. when the clean-up takes long).
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 
 __all__ = ["Terminated", "install", "restore", "received", "reset", "exit_code_for",
            "note_written", "written", "announce", "announced"]
@@ -30,13 +37,21 @@ class Terminated(BaseException):
     """SIGTERM received (a ``BaseException``, like ``KeyboardInterrupt``)."""
 
 
+#: Seconds after the first signal in which another is recorded, not raised.
+REPEAT_GRACE_S = 2.0
+
 _received: list[int] = []
+_first_at: list[float] = []
 _written: list[str] = []
 _announced: list[bool] = []
 
 
 def _on_signal(signum, frame):
+    now = time.monotonic()
     _received.append(signum)
+    if _first_at and now - _first_at[0] < REPEAT_GRACE_S:
+        return  # the stop already under way, delivered again: let its clean-up finish
+    _first_at[:] = [now]
     if signum == signal.SIGTERM:
         raise Terminated()
     raise KeyboardInterrupt()
@@ -76,6 +91,7 @@ def received() -> int | None:
 
 def reset() -> None:
     _received.clear()
+    _first_at.clear()
     _written.clear()
     _announced.clear()
 
