@@ -348,3 +348,29 @@ def test_write_netcdf_writes_the_values_of_dask_backed_data(tmp_path):
         assert ds["b"].values.tolist() == [0.0, 1.5, 3.0, 4.5, 6.0]
         assert ds["c"].values.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert lazy["b"].chunks == ((2, 2, 1),)  # the caller's dataset is left lazy
+
+
+def test_closed_or_full_standard_streams_give_one_line_not_a_traceback(tmp_path):
+    """stderr closed (``2>&-``): the run completes and writes its file; stdout on a full
+    device: one line on stderr, exit 1 (the file, written before, stays)."""
+    import shlex
+
+    out = tmp_path / "c.nc"
+    base = (f"{shlex.quote(sys.executable)} -m roughcli solve {shlex.quote(str(LINER))} "
+            f"--config {shlex.quote(str(CONFIG))} --every 100 --format csv "
+            f"-o {shlex.quote(str(out))} --overwrite")
+    env = {"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}
+    closed = subprocess.run(["sh", "-c", base + " 2>&-"], capture_output=True, text=True,
+                            cwd=REPO, env=env)
+    assert closed.returncode == 0
+    assert closed.stdout.splitlines()[0].startswith("y,row,force,")
+    assert out.exists()
+    out.unlink()
+    full = subprocess.run(["sh", "-c", base + " >/dev/full"], capture_output=True, text=True,
+                          cwd=REPO, env=env)
+    assert full.returncode == 1
+    assert "Traceback" not in full.stderr
+    assert full.stderr.splitlines()[-1] == (
+        "roughcontact: error: cannot write to standard output or error (No space left on "
+        "device): check where they go (a full disk, a closed pipe)")
+    assert out.exists()

@@ -38,6 +38,17 @@ def _say(line: str) -> None:
         pass
 
 
+def _open_closed_streams() -> None:
+    """A standard stream closed by the caller (``>&-``, ``2>&-``) is None in Python: give
+    it the null device, so that a table or a progress bar written there goes nowhere
+    instead of failing the run (the result file is still written)."""
+    import os
+
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(os.devnull, "w"))  # noqa: SIM115 -- for the process
+
+
 def _run() -> int:
     import roughcli.cli.commands  # noqa: F401  (registers every command on the app)
     from roughcli.cli._app import app
@@ -49,6 +60,10 @@ def _run() -> int:
             return exc.code or 0
         _say(str(exc.code))
         return 1
+    except OSError as exc:  # what the commands print (tables, CSV rows) could not be written
+        _say(f"roughcontact: error: cannot write to standard output or error "
+             f"({exc.strerror or exc}): check where they go (a full disk, a closed pipe)")
+        return 1
     return 0
 
 
@@ -56,6 +71,7 @@ def main():
     """Run one command under the signal policy; exit with its code."""
     from roughcli.cli import _signals
 
+    _open_closed_streams()
     old = _signals.install()
     try:
         try:
@@ -94,8 +110,8 @@ def exit_now(code: int) -> None:
     the atexit handlers run (temporary directories, multiprocessing, h5py) and
     ``os._exit`` ends the process. Where that could lose something it is not done and
     ``sys.exit`` runs the full teardown: another thread is still alive (a Dask cluster's,
-    a writer's) or a stream cannot be flushed (a closed pipe: the normal path reports it
-    as before).
+    a writer's) or an atexit handler fails. Output that cannot be flushed to stdout (a
+    full disk: one line on stderr; a reader that left the pipe: silent) ends with exit 1.
     """
     import atexit
     import os
@@ -105,11 +121,22 @@ def exit_now(code: int) -> None:
         sys.exit(code)
     try:
         atexit._run_exitfuncs()
-        for stream in (sys.stdout, sys.stderr):
-            if stream is not None:
-                stream.flush()
     except BaseException:  # noqa: BLE001 -- the ordinary exit reports it as it always did
         sys.exit(code)
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()  # the last CSV rows may still be buffered
+    except BrokenPipeError:  # the reader left (``| head``): silent, exit 1, as click does
+        code = code or 1
+    except OSError as exc:
+        _say(f"roughcontact: error: cannot write to standard output or error "
+             f"({exc.strerror or exc}): check where they go (a full disk, a closed pipe)")
+        code = code or 1
+    try:
+        if sys.stderr is not None:
+            sys.stderr.flush()
+    except OSError:
+        pass
     os._exit(code)
 
 
