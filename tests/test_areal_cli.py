@@ -404,5 +404,5 @@ def test_a_sweep_with_flow_factors_counts_them_in_the_budget(cli, tmp_path):
 
 def test_a_budget_below_the_solver_base_says_so(cli, map64, tmp_path):
     _refused(cli, tmp_path, [map64, "--areal", "--mean-pressure", "10", "--memory-budget", "10"],
-             "no map fits: the solver alone needs about 170 MiB; raise --memory-budget "
-             "(solver.memory_budget) above that")
+             "no map fits (the solver alone needs about 170 MiB); raise --memory-budget "
+             "(solver.memory_budget) to at least 171 MiB for this one")

@@ -99,8 +99,9 @@ def check_memory(name: str, nx: int, ny: int, boundary: str, budget_mib: float,
         what = " with its flow factors" if flow_factors else ""
         fix = (f"crop the map to at most about {n} x {n} points, or raise --memory-budget "
                f"(solver.memory_budget)" if n >= 8 else
-               f"no map fits: the solver alone needs about {MEMORY_BASE_MIB:.0f} MiB; raise "
-               f"--memory-budget (solver.memory_budget) above that")
+               f"no map fits (the solver alone needs about {MEMORY_BASE_MIB:.0f} MiB); raise "
+               f"--memory-budget (solver.memory_budget) to at least {math.ceil(need)} MiB "
+               f"for this one")
         raise ParameterError(
             f"{name!r}: an areal solve of the whole {ny} x {nx} map ({boundary} boundary)"
             f"{what} needs about {need:.0f} MiB, over the memory budget of {budget_mib:.0f} "
