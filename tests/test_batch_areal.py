@@ -384,3 +384,24 @@ def test_the_processes_started_share_the_cores_as_fft_threads(maps, cfg_p, monke
     assert seen == [default_workers()]
     single = run_areal(prepare_areal(maps[0], cfg_p)).to_dataset()
     assert float(ds["force"].values[0]) == float(single["force"])
+
+
+@pytest.mark.parametrize("steps", [False, True], ids=["solve", "sweep"])
+def test_batch_areal_format_csv_prints_the_rows_on_stdout(maps, steps, tmp_path):
+    """--format csv: one row per file (and step) on stdout, the forces of the file it
+    wrote (before: nothing on stdout, the table on stderr)."""
+    import csv
+    import io
+
+    out = tmp_path / "f.nc"
+    load = (["--mean-pressures", ",".join(map(str, PRESSURES))] if steps
+            else ["--mean-pressure", str(PBAR)])
+    r = runner.invoke(app, ["batch", "--areal", *map(str, maps), *load, "--format", "csv",
+                            "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    ds = load_batch(out)
+    assert [row["file"] for row in rows] == [str(p) for p in maps
+                                             for _ in range(len(PRESSURES) if steps else 1)]
+    assert [float(row["force"]) for row in rows] == list(ds["force"].values.ravel())
+    assert "┃" not in stderr_of(r)  # no table

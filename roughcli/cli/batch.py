@@ -173,6 +173,16 @@ def batch(
              f"run the same command with --resume to do the rest", code)
 
     wrote(written)
+    if areal and fmt != OutputFormat.table:  # the rows of `summary -f csv|json` on stdout
+        if "step" in ds.sizes:
+            from roughcli.cli.sweep import CurveFormat, print_curves
+
+            print_curves(ds, CurveFormat(fmt.value), console)
+        else:
+            from roughcli.cli.areal import print_areal_summary
+
+            print_areal_summary(ds, fmt.value, console)
+        quiet = True  # the warnings below stay; the table is the rows'
     if areal and "step" in ds.sizes:
         _areal_sweep_report(ds, console, written, quiet=quiet, strict=strict)
         return
