@@ -348,3 +348,61 @@ def test_a_batch_where_every_file_fails_exits_2_and_writes_nothing(tmp_path):
     assert "no file could be read or solved, nothing written: " in err
     assert "(and 1 more files)" in err
     assert not out.exists()
+
+
+def test_distributed_sync_cancel_name_error_is_not_printed(monkeypatch):
+    """distributed's own sync(), interrupted before its coroutine made its future: the
+    cancel callback's NameError that tornado reports (a traceback on stderr after a
+    Ctrl-C of batch --dask local) is filtered out; other tornado reports still pass."""
+    pytest.importorskip("distributed", reason="the dask extra")
+    import asyncio
+    import logging
+    import threading
+    import time
+
+    import distributed.utils as du
+
+    from roughcli.runs.executors import quiet_sync_cancel_reports
+
+    records = []
+
+    class Keep(logging.Handler):
+        def emit(self, record):
+            records.append(record)
+
+    logger = logging.getLogger("tornado.application")
+    handler = Keep()
+    logger.addHandler(handler)
+    saved = list(logger.filters)
+    runner = du.LoopRunner(asynchronous=False)
+    runner.start()
+
+    class Interrupted(threading.Event):  # Ctrl-C while sync() waits for its result
+        def wait(self, timeout=None):
+            raise KeyboardInterrupt
+
+    async def slow():
+        await asyncio.sleep(0.2)
+
+    def interrupted_call():
+        monkeypatch.setattr(du.threading, "Event", Interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            du.sync(runner.loop, slow)
+        monkeypatch.setattr(du.threading, "Event", threading.Event)
+        time.sleep(0.5)  # the loop runs the cancel callback
+
+    try:
+        interrupted_call()  # without the filter: tornado's report of the NameError
+        assert [type(r.exc_info[1]).__name__ for r in records] == ["NameError"]
+        records.clear()
+        quiet_sync_cancel_reports()
+        quiet_sync_cancel_reports()  # installed once
+        assert sum(type(f).__name__ == "_SyncCancelNameError" for f in logger.filters) == 1
+        interrupted_call()
+        assert records == []
+        logger.error("another tornado error", exc_info=(NameError, NameError("x"), None))
+        assert [r.getMessage() for r in records] == ["another tornado error"]
+    finally:
+        runner.stop()
+        logger.removeHandler(handler)
+        logger.filters[:] = saved

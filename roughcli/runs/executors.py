@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import sys
+from pathlib import Path
 
 from roughcli.errors import MissingDependencyError, ParameterError
 
@@ -201,6 +202,39 @@ def _connect(distributed, target: str):
     return outcome["client"]
 
 
+class _SyncCancelNameError:
+    """Logging filter: drops tornado's report of distributed's ``sync`` cancel callback
+    failing with ``NameError: cannot access free variable 'future'``.
+
+    distributed (2026.11) schedules that callback when a KeyboardInterrupt ends a
+    blocking client call; if the interrupt came before the call's coroutine had created
+    its future, the callback reads the unbound name, and tornado prints the traceback on
+    stderr (a Ctrl-C during ``batch --dask local`` printed it one run in four). There
+    was nothing to cancel, so the report is only noise; any other record passes.
+    """
+
+    @staticmethod
+    def filter(record) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if not isinstance(exc, NameError) or "free variable 'future'" not in str(exc):
+            return True
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        code = tb.tb_frame.f_code if tb is not None else None
+        return not (code is not None and code.co_name == "cancel"
+                    and Path(code.co_filename).parts[-2:] == ("distributed", "utils.py"))
+
+
+def quiet_sync_cancel_reports() -> None:
+    """Install :class:`_SyncCancelNameError` on tornado's application logger (once)."""
+    import logging
+
+    logger = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _SyncCancelNameError) for f in logger.filters):
+        logger.addFilter(_SyncCancelNameError())
+
+
 class DaskExecutor:
     """A Dask cluster: ``"local"`` (a LocalCluster), an address, or a ``Client``."""
 
@@ -208,6 +242,7 @@ class DaskExecutor:
         import logging
 
         distributed = _import_distributed()
+        quiet_sync_cancel_reports()
         self.distributed = distributed
         self.cluster = None
         self.own_client = True
