@@ -373,7 +373,8 @@ def test_distributed_sync_cancel_name_error_is_not_printed(monkeypatch):
     logger = logging.getLogger("tornado.application")
     handler = Keep()
     logger.addHandler(handler)
-    saved = list(logger.filters)
+    saved = list(logger.filters)  # a Dask test before this one may have installed it
+    logger.filters[:] = [f for f in saved if type(f).__name__ != "_SyncCancelNameError"]
     runner = du.LoopRunner(asynchronous=False)
     runner.start()
 
