@@ -358,7 +358,6 @@ def test_distributed_sync_cancel_name_error_is_not_printed(monkeypatch):
     import asyncio
     import logging
     import threading
-    import time
 
     import distributed.utils as du
 
@@ -378,7 +377,9 @@ def test_distributed_sync_cancel_name_error_is_not_printed(monkeypatch):
     runner = du.LoopRunner(asynchronous=False)
     runner.start()
 
-    class Interrupted(threading.Event):  # Ctrl-C while sync() waits for its result
+    real_event = threading.Event  # du.threading is the threading module itself
+
+    class Interrupted(real_event):  # Ctrl-C while sync() waits for its result
         def wait(self, timeout=None):
             raise KeyboardInterrupt
 
@@ -386,11 +387,19 @@ def test_distributed_sync_cancel_name_error_is_not_printed(monkeypatch):
         await asyncio.sleep(0.2)
 
     def interrupted_call():
+        # the loop held until both of sync()'s callbacks are queued, as when Ctrl-C comes
+        # before the loop thread has started the call: then the cancel runs first
+        hold, done = real_event(), real_event()
+        runner.loop.add_callback(hold.wait)
         monkeypatch.setattr(du.threading, "Event", Interrupted)
-        with pytest.raises(KeyboardInterrupt):
-            du.sync(runner.loop, slow)
-        monkeypatch.setattr(du.threading, "Event", threading.Event)
-        time.sleep(0.5)  # the loop runs the cancel callback
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                du.sync(runner.loop, slow)
+        finally:
+            monkeypatch.setattr(du.threading, "Event", real_event)
+        hold.set()
+        runner.loop.add_callback(done.set)  # runs after the cancel callback
+        assert done.wait(30)
 
     try:
         interrupted_call()  # without the filter: tornado's report of the NameError

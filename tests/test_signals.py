@@ -256,6 +256,39 @@ def test_interrupt_while_writing_in_process(exc_type, code, word, cli, tmp_path,
 
 
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_a_batch_interrupted_while_writing_saves_every_file(exc_type, code, word, cli,
+                                                            tmp_path, monkeypatch,
+                                                            small_map_csv):
+    """The signal after the last file was solved, during the write of the whole batch:
+    the files are all finished, so they are saved (before: "no output written")."""
+    import xarray as xr
+
+    real = xr.Dataset.dump_to_store
+    calls = []
+
+    def interrupted_once(self, store, *a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            raise exc_type()
+        return real(self, store, *a, **k)
+
+    import shutil
+
+    monkeypatch.setattr(xr.Dataset, "dump_to_store", interrupted_once)
+    second = tmp_path / "second.csv"
+    shutil.copy(small_map_csv, second)
+    out = tmp_path / "b.nc"
+    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
+              "--workers", "1", "-o", out)
+    assert res.exit_code == code
+    assert stderr_of(res).splitlines()[-1] == (
+        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds.sizes["file"] == 2 and ds.sizes["section"] == 2
+        assert set(ds.file_status.values) == {"ok"}
+
+
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
 def test_interrupt_while_reading_in_process(exc_type, code, word, cli, tmp_path, monkeypatch,
                                             small_map_csv):
     import roughcli.runs.pipeline as pipeline

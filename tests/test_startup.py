@@ -204,6 +204,10 @@ def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     # a sweep with its contact laws, a local batch, and summary reading them back
     assert run("sweep", "s.nc", "--every", "100", "--loads", "1:50:log3") == ["False", "False"]
     assert run("batch", "b.nc", "--every", "100", "--workers", "1") == ["False", "False"]
+    assert run("batch", "ab.nc", "--areal", "--mean-pressure", "10") == ["False", "False"]
+    areal_summary = _run(_SUMMARY.format(path=str(tmp_path / "ab.nc"))).splitlines()
+    assert areal_summary[-1] == "False False"
+    assert areal_summary[0].startswith("kind,file,force,")
     summary = _run(_SUMMARY.format(path=str(tmp_path / "s.nc"))).splitlines()
     assert summary[-1] == "False False"
     assert summary[0].startswith("y,row,step,")

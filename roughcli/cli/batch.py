@@ -140,6 +140,7 @@ def batch(
     steps = len(next(iter(sweep_steps.values()))) if sweep_steps else 0
     what = ("sweep steps" if areal and steps else "maps" if areal
             else "sections (total estimated until every file is read)")
+    solved = [None]  # the whole batch's dataset, once run_batch_ has returned it
     try:
         with progress_callback(console, what, None if not areal else total * max(steps, 1),
                                quiet, [0]) as callback:
@@ -149,6 +150,7 @@ def batch(
                 callbacks = {"on_file_done": _counting_files(done),
                              "on_progress": _counting_sections(callback)}
             ds = guarded(debug, run_batch_, paths, cfg, **callbacks, **kwargs)
+        solved[0] = ds
         if not areal and not (ds["file_status"].values == "ok").any():
             # nothing was read: say why instead of writing a file of NaN (as batch --areal)
             errors = [str(e) for e in ds["file_error"].values]
@@ -159,7 +161,11 @@ def batch(
     except (KeyboardInterrupt, Terminated) as exc:
         code = EXIT_INTERRUPTED if isinstance(exc, KeyboardInterrupt) else EXIT_TERMINATED
         word = "interrupted" if code == EXIT_INTERRUPTED else "terminated"
+        # a signal after the batch was solved (its last moments, or during the write):
+        # every file is finished, so the whole dataset is what is saved
         partial = getattr(exc, "partial_dataset", None)
+        if partial is None and solved[0] is not None:
+            partial = solved[0]
         if partial is not None:
             try:
                 write_netcdf(partial, output, overwrite=True, compress=compress_out,
@@ -169,6 +175,8 @@ def batch(
         if partial is None:
             fail(f"{word} after {done[0]} of {total} files; no output written"
                  + (f" ({output} is unchanged)" if resume and output.exists() else ""), code)
+        if partial is solved[0]:
+            fail(f"{word} after {total} of {total} files; all of them are in {output}", code)
         fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
              f"run the same command with --resume to do the rest", code)
 

@@ -38,10 +38,17 @@ def summary(
     """
     fmt = resolve_format(fmt, json_output)
     from roughcli.plots import open_result
-    from roughcli.results.report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
     ds = guarded(debug, open_result, result, allow_batch=True)
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy data read into memory: xarray need not import dask
+        _print_summary(ds, result, fmt, all_rows=all_rows, contact_law=contact_law)
+
+
+def _print_summary(ds, result: Path, fmt, *, all_rows: bool, contact_law: bool) -> None:
     from roughcli.results.curves import is_sweep
+    from roughcli.results.report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
     if contact_law:
         from roughcli.cli._app import fail

@@ -104,6 +104,13 @@ def areal_sweep_of(cfg: RunConfig):
 
 
 def _scalars_dataset(scalars: dict):
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy scalars: xarray need not import dask to see them
+        return _build_scalars_dataset(scalars)
+
+
+def _build_scalars_dataset(scalars: dict):
     import xarray as xr
 
     from roughcli.results.areal import AREAL_SCALARS, AREAL_VARIABLE_ATTRS
@@ -146,8 +153,11 @@ def _areal_task(name: str, cfg: RunConfig, command_line: str,
             getattr(exc, "strerror", None) or str(exc) or type(exc).__name__)
         return ArealFileRecord(name, regular_file_sha256(path), "error",
                                f"cannot read or solve {name!r}: {detail}")
-    ds["ny"] = ((), np.int64(prep.ny))
-    ds["nx"] = ((), np.int64(prep.nx))
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy scalars: xarray need not import dask to see them
+        ds["ny"] = ((), np.int64(prep.ny))
+        ds["nx"] = ((), np.int64(prep.nx))
     sha = str(attrs.pop("input_sha256", ""))
     for key in ("input_file", "mode", *_BATCH_ATTRS):  # the batch sets its own
         attrs.pop(key, None)
@@ -253,6 +263,13 @@ def _split(previous) -> list[ArealFileRecord]:
 
 def _combine(records, previous, cfg: RunConfig, command_line: str):
     """Previous files first (a new record of the same name replaces its entry), then the rest."""
+    from roughcli.results.lazy_dask import no_dask_import
+
+    with no_dask_import():  # numpy-backed records: xarray need not import dask to see it
+        return _combine_records(records, previous, cfg, command_line)
+
+
+def _combine_records(records, previous, cfg: RunConfig, command_line: str):
     merged = [] if previous is None else _split(previous)
     index = {r.name: i for i, r in enumerate(merged)}
     for rec in records:
