@@ -60,7 +60,14 @@ def _run() -> int:
             return exc.code or 0
         _say(str(exc.code))
         return 1
-    except OSError as exc:  # what the commands print (tables, CSV rows) could not be written
+    except BrokenPipeError:  # the reader of stdout left (``| head``): silent, exit 1
+        return 1
+    except OSError as exc:
+        import errno
+
+        if exc.errno not in (errno.ENOSPC, errno.EIO, errno.EBADF, errno.EDQUOT):
+            raise  # not a stream that cannot be written: as before
+        # what the commands print (tables, CSV rows) could not be written
         _say(f"roughcontact: error: cannot write to standard output or error "
              f"({exc.strerror or exc}): check where they go (a full disk, a closed pipe)")
         return 1
