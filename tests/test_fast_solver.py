@@ -295,3 +295,23 @@ def test_staged_tightening_gives_the_one_jump_answer(monkeypatch):
         assert np.max(np.abs(e[sol.contact])) <= 1e-9 * scale
     assert_sets_agree(staged.contact, jump.contact)
     assert staged.force == pytest.approx(jump.force, rel=1e-9)
+
+
+# ------------------------------------------------------------------ first contact set
+def test_first_set_under_displacement_control_is_the_touching_summits():
+    """The first set is one node per interfering asperity (the local minima of g0 + gap
+    below zero), not every interfering node: elastic shielding keeps most of those free."""
+    from roughcli.solvers._fast import _initial_sets
+
+    x = np.linspace(0.0, 1.0, 401)
+    gap = 1e-3 * np.cos(6 * np.pi * x) + 2e-4 * x  # three dips, each higher than the last
+    g0 = 0.87e-3  # the first two dips interfere (by 96 and 30 um), the third does not
+    dips = [slice(0, 134), slice(134, 267), slice(267, 401)]
+    lowest = [d.start + int(np.argmin(gap[d])) for d in dips]
+    assert [g0 + gap[k] < 0 for k in lowest] == [True, True, False]
+    active, plastic, p = _initial_sets(gap, g0, None, None, None, 1.0)
+    assert np.flatnonzero(active).tolist() == lowest[:2]
+    assert np.count_nonzero((g0 + gap) < 0) == 28 and not plastic.any() and not p.any()
+    # one node interferes: it alone is the first set
+    active, _, _ = _initial_sets(gap, -float(gap.min()) - 1e-12, None, None, None, 1.0)
+    assert np.flatnonzero(active).tolist() == [lowest[0]]

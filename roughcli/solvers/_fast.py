@@ -523,7 +523,8 @@ class _Violations:
 
 def _initial_sets(gap, g0, fh, p_start, hard, k00):
     """(active, plastic, p) to start from: a warm or coarse start's sets, else the
-    interfering nodes (displacement control) or a local guess (load control)."""
+    summits of the interference (displacement control, :func:`_summits`) or a local
+    guess (load control)."""
     n = gap.size
     load = fh is not None
     plastic = np.zeros(n, dtype=bool)
@@ -533,7 +534,7 @@ def _initial_sets(gap, g0, fh, p_start, hard, k00):
         active = (p_start > 0) & ~plastic
         p = np.where(plastic, hard if hard is not None else 0.0, p_start)
     elif not load:
-        active = (g0 + gap) < 0
+        active = _summits(g0 + gap)
         p = np.zeros(n)
     else:
         active = _local_guess(gap, fh, k00)
@@ -543,6 +544,23 @@ def _initial_sets(gap, g0, fh, p_start, hard, k00):
     if load and not active.any():
         active, plastic = _restore_active(active, plastic, gap, fh, hard)
     return active, plastic, p
+
+
+def _summits(interference):
+    """Interfering nodes (g0 + gap < 0) that are local minima of g0 + gap: one node per
+    asperity that touches, the first contact set under displacement control.
+
+    Elastic shielding keeps most interfering nodes free (row 33 of the liner at its g0:
+    424 of 702 nodes interfere, 29 touch), so a start from every interfering node made
+    PDAS shed nodes for several updates. Used on the coarsest level of the coarse-to-fine
+    start and on sections too short for one (docs/solver.md, "Measured and kept").
+    Never empty when a node interferes: the deepest one is a minimum.
+    """
+    d = interference
+    out = d < 0
+    out[1:] &= d[1:] <= d[:-1]
+    out[:-1] &= d[:-1] <= d[1:]
+    return out
 
 
 def _residual(e, active, plastic) -> float:
