@@ -273,6 +273,12 @@ FAST_SERIAL_POINTS = 2_000_000
 #: ``benchmarks/bench_startup.py``: the liner map's 702 x 702 nodes, 1.1 s of solving,
 #: take 0.6 s of wall time on 2 forked workers.
 FAST_FORK_POINTS = 50_000
+#: Sections per task of the fast solver's pool, at most (about 8 tasks per worker below
+#: that). A task's round trip costs about half a liner section: with 4 the map command
+#: took 1.52 s wall and 2.23 s CPU against 1.44 and 2.04 with 32
+#: (``benchmarks/bench_startup.py --only map --repeat 7 --code <this tree with 4>``).
+#: Clarabel's sections, ~30 ms each, keep tasks of at most 4 (a smooth progress bar).
+FAST_CHUNK = 32
 
 
 def build_solver(prep: PreparedRun):
@@ -432,7 +438,8 @@ def solve_sections(prep: PreparedRun, *, workers: int | None = None,
     # solver is built here first, so that bad parameters raise in the parent (and a
     # forked worker inherits K).
     _WORKER.update(prep=prep, solver=build_solver(prep))
-    chunk = max(1, min(4, len(rows) // (workers * 8)))
+    most = FAST_CHUNK if prep.config.solver.name == "fast" else 4
+    chunk = max(1, min(most, len(rows) // (workers * 8)))
     try:
         with process_pool(workers, _worker_init, (prep,), fork=fork) as pool:
             solved = pool.imap(_worker_solve, rows, chunksize=chunk)  # (forks the workers)
