@@ -135,6 +135,12 @@ def b_nan_section_h5(tmp):
             "error"]
 
 
+def b_nan_row_csv(tmp):
+    z = small_heights_um()
+    z[2, :] = np.nan  # the whole chosen row
+    return ["solve", _csv(tmp, "nan.csv", z=z), "--sections", "0.02", "--missing", "error"]
+
+
 def b_h5_no_2d(tmp):
     return ["solve", _h5(tmp, "flat.h5", {"x": np.arange(5.0), "cube": np.zeros((2, 3, 4))}),
             "--sections", "0"]
@@ -322,6 +328,9 @@ CASES = {
     # error before any solve with --missing error
     "nan in chosen section (csv)": (b_nan_section_csv, NAN_MESSAGE),
     "nan in chosen section (h5)": (b_nan_section_h5, NAN_MESSAGE),
+    "chosen section all nan": (b_nan_row_csv, r"section y = 0\.02 mm \(row 2\) has no valid "
+                               r"point: use --missing interpolate or --missing drop, or "
+                               r"choose other sections"),
     "hdf5 without 2-D dataset": (b_h5_no_2d, r"'flat\.h5' has no 2-D dataset: it must hold a "
                                  r"height map"),
     "hdf5 with several 2-D datasets": (b_h5_several_2d, r"'two\.h5' has several 2-D datasets "

@@ -63,6 +63,12 @@ def test_error_policy_raises():
         fill_missing(Z, policy="error", label="row 3")
     r = fill_missing(np.arange(4.0), policy="error")
     assert not r.skip and r.n_invalid == 0
+    # a section without one valid point is an error too, not a skipped section
+    with pytest.raises(InputFormatError, match=r"^row 4 has no valid point: use --missing "
+                       r"interpolate or --missing drop, or choose other sections$"):
+        fill_missing(np.full(6, np.nan), policy="error", label="row 4")
+    with pytest.raises(InputFormatError, match="row 5 has 6 invalid points"):
+        fill_missing(np.r_[np.full(6, np.nan), np.ones(4)], policy="error", label="row 5")
 
 
 def test_drop_policy_skips_the_section():

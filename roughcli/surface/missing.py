@@ -11,12 +11,14 @@ uniform grid, so each section is treated by one policy (``--missing``):
     skipped, with a message that names the run, so the user can raise ``--max-gap`` or
     choose other sections.
 ``error``
-    Any invalid point is an error (:class:`~roughcli.errors.InputFormatError`).
+    Any invalid point is an error (:class:`~roughcli.errors.InputFormatError`), a
+    section with no valid point too.
 ``drop``
     A section with any invalid point is skipped (not solved); the others are solved.
 
-Whatever the policy, a section whose invalid fraction exceeds ``max_invalid_fraction``
-(default 50 %) is skipped: filling most of a profile would invent the surface. A skipped
+Under ``interpolate`` and ``drop``, a section whose invalid fraction exceeds
+``max_invalid_fraction`` (default 50 %), or that has no valid point at all, is skipped:
+filling most of a profile would invent the surface. A skipped
 section should be recorded with status ``SKIPPED`` (6) and NaN results.
 """
 
@@ -144,13 +146,15 @@ def fill_missing(
         return MissingResult(z, n_invalid, 0, longest, True, f"{label} skipped: {why}")
 
     fraction = n_invalid / n
+    if policy == "error":  # any invalid point, a section without one valid point too
+        what = ("no valid point" if n_invalid == n
+                else f"{n_invalid} invalid points (longest run {longest})")
+        raise InputFormatError(
+            f"{label} has {what}: use --missing interpolate or --missing drop, or choose "
+            f"other sections"
+        )
     if n_invalid == n:
         return skipped("no valid point")
-    if policy == "error":
-        raise InputFormatError(
-            f"{label} has {n_invalid} invalid points (longest run {longest}): "
-            f"use --missing interpolate or --missing drop, or choose other sections"
-        )
     if fraction > max_invalid_fraction:
         return skipped(f"{n_invalid} of {n} points ({fraction:.0%}) are invalid, more than "
                        f"{max_invalid_fraction:.0%}")
