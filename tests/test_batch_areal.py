@@ -405,3 +405,4 @@ def test_batch_areal_format_csv_prints_the_rows_on_stdout(maps, steps, tmp_path)
                                              for _ in range(len(PRESSURES) if steps else 1)]
     assert [float(row["force"]) for row in rows] == list(ds["force"].values.ravel())
     assert "┃" not in stderr_of(r)  # no table
+    assert f"wrote {out}" in stderr_of(r)  # as for a batch of sections

@@ -112,13 +112,16 @@ def _areal_failed(result, console, debug: bool) -> None:
          EXIT_FAILED_SECTIONS)
 
 
-def areal_batch_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
-    """The table of ``batch --areal`` and its warnings; exit 1 with ``strict`` on failures."""
+def areal_batch_report(ds, console, written, *, quiet: bool, strict: bool,
+                       table: bool = True) -> None:
+    """The table of ``batch --areal`` (``table=False``: the rows went to stdout instead),
+    the ``wrote`` line and the warnings; exit 1 with ``strict`` on failures."""
     from roughcli.solvers import SUCCESS_STATUSES
 
     if not quiet:
-        for t in areal_tables(ds, width=console.width):
-            console.print(t)
+        if table:
+            for t in areal_tables(ds, width=console.width):
+                console.print(t)
         console.print(f"wrote {written}", markup=False)
     bad = [(str(n), str(e)) for n, st, e in zip(ds["file"].values, ds["file_status"].values,
                                                 ds["file_error"].values, strict=True)

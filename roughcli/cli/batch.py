@@ -190,14 +190,14 @@ def batch(
             from roughcli.cli.areal import print_areal_summary
 
             print_areal_summary(ds, fmt.value, console)
-        quiet = True  # the warnings below stay; the table is the rows'
+    table = fmt == OutputFormat.table  # else the rows on stdout replace the table
     if areal and "step" in ds.sizes:
-        _areal_sweep_report(ds, console, written, quiet=quiet, strict=strict)
+        _areal_sweep_report(ds, console, written, quiet=quiet, strict=strict, table=table)
         return
     if areal:
         from roughcli.cli.areal import areal_batch_report
 
-        areal_batch_report(ds, console, written, quiet=quiet, strict=strict)
+        areal_batch_report(ds, console, written, quiet=quiet, strict=strict, table=table)
         return
     bad_files, bad_sections = _failures(ds, set(str(p) for p in paths))
     if fmt != OutputFormat.table:
@@ -270,11 +270,14 @@ def _areal_sweep_failures(ds):
     return ok, failed
 
 
-def _areal_sweep_report(ds, console, written, *, quiet: bool, strict: bool) -> None:
-    """``batch --areal --mean-pressures/--approaches``: the table, then the warnings."""
+def _areal_sweep_report(ds, console, written, *, quiet: bool, strict: bool,
+                        table: bool = True) -> None:
+    """``batch --areal --mean-pressures/--approaches``: the table (unless the rows went to
+    stdout), the ``wrote`` line, then the warnings."""
     ok, failed = _areal_sweep_failures(ds)
     if not quiet:
-        console.print(areal_sweep_batch_table(ds))
+        if table:
+            console.print(areal_sweep_batch_table(ds))
         console.print(f"wrote {written}", markup=False)
     bad = [(str(n), str(e)) for n, e, good in zip(ds["file"].values, ds["file_error"].values, ok,
                                                   strict=True) if not good]
