@@ -181,8 +181,6 @@ def _run(code: str) -> str:
 
 @pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
                     reason="dask not installed: nothing to avoid")
-@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
-                    reason="dask not installed: nothing to avoid")
 def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     """Neither dask.array (xarray's duck-array check) nor dask's top level (its
     is_dask_collection, asked of index coordinates and text variables) is imported."""
@@ -213,6 +211,35 @@ def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     assert summary[0].startswith("y,row,step,")
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
         assert ds.sizes["file"] == 1 and ds.sizes["section"] == 8
+
+
+_NETCDF_INPUT = """
+import sys
+sys.argv = ["roughcontact", "solve", {path!r}, "--mean-pressure", "10", "--sections", "0",
+            "-o", {out!r}, "-q"]
+from roughcli.cli._app import main
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print("dask.array" in sys.modules, "dask" in sys.modules)
+"""
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
+                    reason="dask not installed: nothing to avoid")
+def test_a_netcdf_height_map_is_read_without_importing_dask(tmp_path):
+    """The NetCDF reader opens the file through xarray inside the same block as the writer
+    (the real example file nc-1.nc of SurfaceTopography; before: dask's top level)."""
+    import xarray as xr
+
+    out = tmp_path / "n.nc"
+    assert _run(_NETCDF_INPUT.format(path=str(REPO / "tests" / "data" / "nc-1.nc"),
+                                     out=str(out))).split() == ["False", "False"]
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        nx = int(str(ds.attrs["input_shape"]).split(" x ")[1])
+        length = nx * float(ds.attrs["pixel_size_x_mm"])
+        assert float(ds.force.values[0]) == pytest.approx(10.0 * length, rel=1e-9)  # N/mm
 
 
 _SUMMARY = """

@@ -168,17 +168,27 @@ def _prepared(path, options):
     return ds, var, ydim, xdim, dx, dy, factor, meta
 
 
+def _quiet_dask():
+    """xarray's dask checks without importing dask (0.15 s of a NetCDF read when dask is
+    installed; :func:`roughcli.results.lazy_dask.no_dask_import`, as for the writer)."""
+    from roughcli.results.lazy_dask import no_dask_import
+
+    return no_dask_import()
+
+
 def probe(path, options):
     """(ny, nx, dx, dy, metadata) without reading the heights."""
-    ds, var, ydim, xdim, dx, dy, _, meta = _prepared(path, options)
-    with ds:
+    with _quiet_dask():
+        ds, var, ydim, xdim, dx, dy, _, meta = _prepared(path, options)
+    with _quiet_dask(), ds:
         ny = 1 if ydim is None else var.sizes[ydim]
         return ny, var.sizes[xdim], dx, dy, meta
 
 
 def read(path, options, rows=None) -> HeightMap:
-    ds, var, ydim, xdim, dx, dy, factor, meta = _prepared(path, options)
-    with ds:
+    with _quiet_dask():
+        ds, var, ydim, xdim, dx, dy, factor, meta = _prepared(path, options)
+    with _quiet_dask(), ds:
         if ydim is None:
             z = _values(var, path)[None, :] * factor
             return HeightMap(z, dx=dx, dy=np.nan, metadata=meta, source=path)
@@ -203,8 +213,9 @@ def _checked_block(z, path):
 
 def iter_row_blocks(path, options, block_rows=None):
     """Whole rows, ``block_rows`` at a time (default: as many as BLOCK_VALUES points hold)."""
-    ds, var, ydim, xdim, _, _, factor, _ = _prepared(path, options)
-    with ds:
+    with _quiet_dask():
+        ds, var, ydim, xdim, _, _, factor, _ = _prepared(path, options)
+    with _quiet_dask(), ds:
         if ydim is None:
             z = _checked_block(_values(var, path)[None, :] * factor, path)
             yield np.array([0]), z, np.isfinite(z)
@@ -230,8 +241,9 @@ def _chunks(var, ydim, xdim):
 
 def iter_blocks(path, options, max_values=BLOCK_VALUES):
     """Tiles (rows, first column, heights [mm], valid) of at most ``max_values`` points."""
-    ds, var, ydim, xdim, _, _, factor, _ = _prepared(path, options)
-    with ds:
+    with _quiet_dask():
+        ds, var, ydim, xdim, _, _, factor, _ = _prepared(path, options)
+    with _quiet_dask(), ds:
         if ydim is None:  # a single profile: column chunks of its one row
             n = var.sizes[xdim]
             step = max(1, max_values)
