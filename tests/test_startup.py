@@ -305,15 +305,17 @@ def test_the_block_leaves_xarrays_cache_as_it_was():
 # --- the exit without the interpreter's teardown ------------------------------------------
 
 _EXIT_PROBE = """
-import atexit, sys, threading, time
+import atexit, os, sys, threading, time
 class Finalised:
-    def __del__(self):
-        sys.stderr.write("finalised\\n")
+    def __del__(self):  # fd 2 itself: late in the teardown sys.stderr may be gone already
+        os.write(2, b"finalised\\n")
 keep = Finalised()  # freed by the interpreter's teardown only
 atexit.register(lambda: sys.stderr.write("atexit ran\\n"))
 if {thread!r}:
-    def late():
-        time.sleep(0.3)
+    def late():  # alive until the main thread has finished: the ordinary exit marks it
+        # stopped, then joins this thread (a fixed sleep raced a slow command under load)
+        while threading.main_thread().is_alive():
+            time.sleep(0.01)
         open({marker!r}, "w").write("done")
     threading.Thread(target=late).start()
 sys.argv = ["roughcontact", *{args!r}]
