@@ -406,3 +406,29 @@ def test_batch_areal_format_csv_prints_the_rows_on_stdout(maps, steps, tmp_path)
     assert [float(row["force"]) for row in rows] == list(ds["force"].values.ravel())
     assert "┃" not in stderr_of(r)  # no table
     assert f"wrote {out}" in stderr_of(r)  # as for a batch of sections
+
+
+def test_a_signal_after_the_last_map_saves_every_map(maps, solved, tmp_path, monkeypatch):
+    """SIGTERM while the finished maps are combined (after the last one): all of them are
+    written, the same numbers as an uninterrupted batch (before: "no output written")."""
+    import roughcli.runs.batch_areal as batch_areal
+    from roughcli.cli._signals import Terminated
+
+    real, calls = batch_areal._combine, []
+
+    def once(*a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            raise Terminated()
+        return real(*a, **k)
+
+    monkeypatch.setattr(batch_areal, "_combine", once)
+    out = tmp_path / "t.nc"
+    r = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", str(PBAR),
+                            "--workers", "1", "-o", str(out)])
+    assert r.exit_code == 143, r.output
+    assert stderr_of(r).splitlines()[-1] == (
+        f"roughcontact: error: terminated after {len(maps)} of {len(maps)} files; all of "
+        f"them are in {out}")
+    ds = load_batch(out)
+    assert list(ds["force"].values) == list(solved["force"].values)

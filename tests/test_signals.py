@@ -288,6 +288,61 @@ def test_a_batch_interrupted_while_writing_saves_every_file(exc_type, code, word
         assert set(ds.file_status.values) == {"ok"}
 
 
+@pytest.mark.parametrize("where", ["pool shut down", "records combined"])
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_a_batch_interrupted_after_its_last_file_saves_every_file(
+        exc_type, code, word, where, cli, tmp_path, monkeypatch, small_map_csv):
+    """The signal inside the batch run after its last file, while the pool shuts down or
+    the records are combined (before: "interrupted after 2 of 2 files; no output
+    written", seen by a reviewer with timeout -s INT near the end of a batch)."""
+    import shutil
+
+    import xarray as xr
+
+    import roughcli.runs.batch as batch_mod
+
+    calls = []
+    if where == "records combined":
+        real = batch_mod.combine_records
+
+        def once(*a, **k):
+            calls.append(1)
+            if len(calls) == 1:
+                raise exc_type()
+            return real(*a, **k)
+
+        monkeypatch.setattr(batch_mod, "combine_records", once)
+    else:
+        real_get = batch_mod.get_executor
+
+        def get_executor(*a, **k):
+            backend = real_get(*a, **k)
+            close = backend.close
+
+            def close_once():
+                calls.append(1)
+                close()
+                if len(calls) == 1:
+                    raise exc_type()
+
+            backend.close = close_once
+            return backend
+
+        monkeypatch.setattr(batch_mod, "get_executor", get_executor)
+    second = tmp_path / "second.csv"
+    shutil.copy(small_map_csv, second)
+    out = tmp_path / "b.nc"
+    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
+              "--workers", "2", "-o", out)
+    assert calls, "the fault was not injected"
+    assert res.exit_code == code
+    assert stderr_of(res).splitlines()[-1] == (
+        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds.sizes["file"] == 2 and ds.sizes["section"] == 2
+        assert set(ds.file_status.values) == {"ok"}
+
+
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
 def test_interrupt_while_reading_in_process(exc_type, code, word, cli, tmp_path, monkeypatch,
                                             small_map_csv):

@@ -166,16 +166,17 @@ def batch(
         partial = getattr(exc, "partial_dataset", None)
         if partial is None and solved[0] is not None:
             partial = solved[0]
+        why = ""
         if partial is not None:
             try:
                 write_netcdf(partial, output, overwrite=True, compress=compress_out,
                              expect=out_state)
-            except Exception:
-                partial = None
+            except Exception as error:  # noqa: BLE001 -- said in the line below
+                partial, why = None, f": saving the finished files failed ({error})"
         if partial is None:
-            fail(f"{word} after {done[0]} of {total} files; no output written"
+            fail(f"{word} after {done[0]} of {total} files; no output written{why}"
                  + (f" ({output} is unchanged)" if resume and output.exists() else ""), code)
-        if partial is solved[0]:
+        if partial is solved[0] or done[0] == total:
             fail(f"{word} after {total} of {total} files; all of them are in {output}", code)
         fail(f"{word} after {done[0]} of {total} files; the finished files are in {output}: "
              f"run the same command with --resume to do the rest", code)

@@ -337,6 +337,18 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
                         for c in sorted(state["chunks"]):
                             sections.extend(state["chunks"][c])
                         finish(i, replace(rec, sections=tuple(sections)))
+        # a signal from here on (the pool shutting down, the records combined) still
+        # finds every finished file below: all of them, after the last
+        if backend is not None:  # every task is done: nothing to cancel or abort now
+            finished_backend, backend = backend, None
+            finished_backend.close()
+        if previous is None and not any(r.status != "skipped" for r in records):
+            raise InputFileError("no input files")
+        if previous is not None and all(r.status == "skipped" for r in records):
+            ds = previous.copy()
+            ds.attrs["history"] = batch_history(previous, command_line)
+            return ds
+        return combine_records(records, cfg, previous=previous, command_line=command_line)
     except BaseException as exc:
         if backend is not None:
             backend.cancel(list(pending))
@@ -352,13 +364,6 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
     finally:
         if backend is not None:
             backend.close()
-    if previous is None and not any(r.status != "skipped" for r in records):
-        raise InputFileError("no input files")
-    if previous is not None and all(r.status == "skipped" for r in records):
-        ds = previous.copy()
-        ds.attrs["history"] = batch_history(previous, command_line)
-        return ds
-    return combine_records(records, cfg, previous=previous, command_line=command_line)
 
 
 def _cancel_file(backend, pending, i):

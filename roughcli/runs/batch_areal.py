@@ -380,6 +380,16 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
         while pending:
             for f in backend.wait_first(list(pending)):
                 finish(pending.pop(f), f.result())
+        # a signal from here on (the pool shutting down, the maps combined) still finds
+        # every finished map below: all of them, after the last
+        if backend is not None:  # every task is done: nothing to cancel or abort now
+            finished_backend, backend = backend, None
+            finished_backend.close()
+        if previous is not None and not todo:
+            ds = previous.copy()
+            ds.attrs["history"] = batch_history(previous, command_line)
+            return ds
+        return _combine(records, previous, cfg, command_line)
     except BaseException as exc:
         if backend is not None:
             backend.cancel(list(pending))
@@ -394,8 +404,3 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     finally:
         if backend is not None:
             backend.close()
-    if previous is not None and not todo:
-        ds = previous.copy()
-        ds.attrs["history"] = batch_history(previous, command_line)
-        return ds
-    return _combine(records, previous, cfg, command_line)

@@ -137,7 +137,8 @@ class PoolExecutor:
 
     def abort(self):
         """End the workers now (interrupt): running tasks are not waited for."""
-        for proc in list(getattr(self.pool, "_processes", {}).values()):
+        # (None once the pool was shut down: nothing left to end)
+        for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
             with contextlib.suppress(OSError):
                 proc.terminate()
 
