@@ -221,3 +221,43 @@ def test_a_repeated_signal_within_the_grace_is_recorded_not_raised(monkeypatch):
     finally:
         _signals.restore(old)
         _signals.reset()
+
+
+def test_the_pool_race_of_a_cancelled_future_is_not_reported(monkeypatch, capfd):
+    """CPython 3.11's process-pool manager thread, failing the futures of a pool whose
+    workers were ended, dies on one the main thread had just cancelled (a traceback on
+    stderr 2-4 runs in 10 of a SIGTERM to solve or batch). Run with CPython's own
+    ``terminate_broken`` on a cancelled future: nothing printed; another thread's
+    InvalidStateError still is."""
+    import threading
+    import types
+    from concurrent.futures import Future, InvalidStateError
+    from concurrent.futures.process import _ExecutorManagerThread
+
+    from roughcli.runs.executors import quiet_cancelled_future_reports
+
+    monkeypatch.setattr(threading, "excepthook", threading.__excepthook__)
+    quiet_cancelled_future_reports()
+    quiet_cancelled_future_reports()  # once per process, however often asked
+
+    cancelled = Future()
+    assert cancelled.cancel()
+    manager = types.SimpleNamespace(executor_reference=lambda: None,
+                                    pending_work_items={0: types.SimpleNamespace(
+                                        future=cancelled)})
+
+    def run(target, *args):
+        t = threading.Thread(target=target, args=args)
+        t.start()
+        t.join()
+        return capfd.readouterr().err
+
+    err = run(_ExecutorManagerThread.terminate_broken, manager, None)
+    if "InvalidStateError" in err:  # pragma: no cover -- the filter failed
+        raise AssertionError(err)
+    assert err == ""
+
+    def elsewhere():
+        raise InvalidStateError("CANCELLED: somewhere else")
+
+    assert "InvalidStateError: CANCELLED: somewhere else" in run(elsewhere)

@@ -19,7 +19,8 @@ from roughcli.errors import MissingDependencyError, ParameterError
 
 __all__ = ["DASK_MISSING_MESSAGE", "InlineExecutor", "PoolExecutor", "DaskExecutor",
            "require_dask", "get_executor", "executor_target", "held_signals", "worker_signals",
-           "dask_setup", "spawn_context", "process_pool", "pool_initializer", "fork_is_safe"]
+           "dask_setup", "spawn_context", "process_pool", "pool_initializer", "fork_is_safe",
+           "quiet_cancelled_future_reports"]
 
 
 @contextlib.contextmanager
@@ -119,6 +120,7 @@ class PoolExecutor:
     def __init__(self, workers: int):
         from concurrent.futures import ProcessPoolExecutor
 
+        quiet_cancelled_future_reports()
         self.pool = ProcessPoolExecutor(max_workers=workers, initializer=worker_signals,
                                         mp_context=spawn_context())
 
@@ -234,6 +236,46 @@ def quiet_sync_cancel_reports() -> None:
     logger = logging.getLogger("tornado.application")
     if not any(isinstance(f, _SyncCancelNameError) for f in logger.filters):
         logger.addFilter(_SyncCancelNameError())
+
+
+def _cancelled_future_race(args) -> bool:
+    """Whether a thread's uncaught exception is CPython 3.11's pool race: the executor's
+    manager thread, failing the pending futures of a pool whose workers were ended
+    (``terminate_broken``), calls ``set_exception`` on one that this thread has just
+    cancelled (``Executor.map`` cancels its futures when a Ctrl-C ends the loop over its
+    results) and dies with ``InvalidStateError: CANCELLED: <Future ...>``."""
+    from concurrent.futures import InvalidStateError
+
+    if not isinstance(args.exc_value, InvalidStateError):
+        return False
+    tb = args.exc_traceback
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        if (code.co_name == "terminate_broken"
+                and Path(code.co_filename).parts[-2:] == ("futures", "process.py")):
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def quiet_cancelled_future_reports() -> None:
+    """Drop :func:`_cancelled_future_race`'s traceback (printed on stderr by
+    ``threading.excepthook``, 2 to 4 runs in 10 of a SIGTERM to ``solve --all-sections``
+    or ``batch``): the future was cancelled and the workers are being ended, so there is
+    nothing to report. Every other uncaught thread exception reaches the hook as before.
+    Installed once per process, by the local pools."""
+    import threading
+
+    hook = threading.excepthook
+    if getattr(hook, "drops_cancelled_future_race", False):
+        return
+
+    def excepthook(args):
+        if not _cancelled_future_race(args):
+            hook(args)
+
+    excepthook.drops_cancelled_future_race = True
+    threading.excepthook = excepthook
 
 
 class DaskExecutor:
@@ -402,6 +444,7 @@ class ForkedPool:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        quiet_cancelled_future_reports()
         self.executor = ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("fork"),
             initializer=pool_initializer, initargs=(initializer, initargs))
