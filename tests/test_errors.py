@@ -777,6 +777,10 @@ def test_section_errors():
         parse_positions("inf")
     with pytest.raises(SectionError, match=r"names no position"):
         parse_positions(" , ")
+    with pytest.raises(SectionError, match=r"^--sections '0,,0\.001': an empty position between "
+                                           r"commas \(a value left out\?\); give positions"):
+        parse_positions("0,,0.001")
+    assert parse_positions("0,0.2,") == (0.0, 0.2)  # a trailing comma is harmless
     assert choose_rows(SectionChoice(positions=(0.4,)), 702, 0.8 / 701) == [351]  # SPEC 5a
 
 

@@ -168,6 +168,7 @@ def test_non_convergence_is_reported():
     assert not sol.success
     assert "stopped after 1 set update:" in sol.message
     assert "contact set was still changing" in sol.message
+    assert sol.message.endswith("; raise --max-iter (solver.max_iter)")  # the flag, named
 
 
 # ------------------------------------------------------------------ periodic

@@ -70,7 +70,8 @@ def test_random_map_matches_an_independent_computation_and_formats_agree(tmp_pat
         assert d["n_invalid"] == 1 and d["rows_with_invalid"] == 1
         assert d["invalid_fraction"] == pytest.approx(1 / 48)
     k = int(np.argmax(np.where(m, z * 1e-3 - (coef[0] + coef[1] * i * DX + coef[2] * j * DX), -np.inf)))
-    assert d_h5["highest_peak_at_mm"] == pytest.approx([k % NX * DX, k // NX * DX])
+    # x from the section mid-point (as the result files), y from the first row
+    assert d_h5["highest_peak_at_mm"] == pytest.approx([(k % NX - (NX - 1) / 2) * DX, k // NX * DX])
 
 
 def test_mean_levelling_and_mostly_invalid_rows(tmp_path):

@@ -75,9 +75,9 @@ def info_table(d: dict):
         ("rows with invalid points", f"{d['rows_with_invalid']} (mostly invalid: {d['rows_mostly_invalid']})", ""),
         ("levelling", d["levelling"], ""),
         ("form (radius)", f"{d['form']} ({_len(d['form_radius_mm'])})", ""),
-        ("highest peak (at x, y)", f"{_len(d['highest_peak_mm'])} "
+        ("highest peak (at x from the mid-point, y)", f"{_len(d['highest_peak_mm'])} "
                                    f"({_fmt(pk[0], '{:.4g}')}, {_fmt(pk[1], '{:.4g}')} mm)", ""),
-        ("deepest valley (at x, y)", f"{_len(d['deepest_valley_mm'])} "
+        ("deepest valley (at x from the mid-point, y)", f"{_len(d['deepest_valley_mm'])} "
                                      f"({_fmt(vl[0], '{:.4g}')}, {_fmt(vl[1], '{:.4g}')} mm)", ""),
         ("sections: y range", f"{_fmt(y0)} to {_fmt(y1)} ({d['n_sections']} rows)", "mm"),
     ]

@@ -99,7 +99,8 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
         [nx dx, ny dy], ``spacing_mm`` [dx, dy], ``n_points``, ``n_invalid``,
         ``invalid_fraction``, ``levelling``, ``sq_mm``, ``ssk``, ``sku``,
         ``highest_peak_mm`` and ``highest_peak_at_mm`` [x, y], ``deepest_valley_mm``
-        and ``deepest_valley_at_mm``, ``section_y_range_mm`` [min, max], ``n_sections``,
+        and ``deepest_valley_at_mm`` (x from the sections' mid-point, as the result
+        files' x; y from the first row), ``section_y_range_mm`` [min, max], ``n_sections``,
         ``rows_with_invalid``, ``rows_mostly_invalid``, ``file_units``, ``reader`` (which
         reader read it), ``read_from`` (where the grid, pixel size and height unit were
         read: header line, attribute or flag), ``channel`` and ``channels`` (multi-channel
@@ -138,6 +139,7 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
 
     n_valid = 0
     peak, peak_at = -math.inf, (None, None)
+    x_mid = (nx - 1) / 2.0  # x from the section's mid-point, as in the result files
     valley, valley_at = math.inf, (None, None)
     rows_with_invalid = rows_mostly_invalid = 0
     for rows, z, valid in blocks():
@@ -159,10 +161,10 @@ def describe(path, options: ReadOptions | None = None, level: str = "plane",
         i_min = int(np.nanargmin(r))
         if r.flat[i_max] > peak:
             peak = float(r.flat[i_max])
-            peak_at = (float(i_max % nx * dx), float(rows[i_max // nx] * dyv))
+            peak_at = (float((i_max % nx - x_mid) * dx), float(rows[i_max // nx] * dyv))
         if r.flat[i_min] < valley:
             valley = float(r.flat[i_min])
-            valley_at = (float(i_min % nx * dx), float(rows[i_min // nx] * dyv))
+            valley_at = (float((i_min % nx - x_mid) * dx), float(rows[i_min // nx] * dyv))
     params = removed.parameters()
     sq, ssk, sku = params["sq_mm"], params["ssk"], params["sku"]
     n_points = ny * nx

@@ -462,7 +462,8 @@ class ArealBackend:
                     return StageResult(p, g0, True, self.used - start)
         return StageResult(p, g0, False, self.used - start, (
             f"stopped after {_PDAS_MAX} set updates with a residual gap of {worst:.3g} mm "
-            f"above the tolerance {thr:.3g} mm; raise max_iter or tol"))
+            f"above the tolerance {thr:.3g} mm; raise --max-iter or --tol (solver.max_iter, "
+            f"solver.tol)"))
 
     def _reduced_solve(self, gap, g0, target, h, free, plastic, base, p0):
         """Projected PCG for p_F with p = base off F; returns (p, g0).

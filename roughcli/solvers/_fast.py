@@ -608,7 +608,7 @@ def _stopped_message(max_iter, changed, residual, thr, note) -> str:
     if changed is not None:
         message = (f"fast solver stopped after {updates}: the contact set was still "
                    f"changing ({changed[0]} node(s) added, {changed[1]} removed in the "
-                   f"last update); raise max_iter")
+                   f"last update); raise --max-iter (solver.max_iter)")
     else:
         message = (f"fast solver stopped after {updates}: the gap on the contact set "
                    f"was still {residual:.3g} mm, above the tolerance {thr:.3g} mm")

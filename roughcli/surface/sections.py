@@ -36,10 +36,13 @@ class SectionChoice:
 def parse_positions(text: str) -> tuple[float, ...]:
     """'0,0.2,0.4' -> (0.0, 0.2, 0.4) [mm]."""
     values = []
-    for part in str(text).split(","):
-        part = part.strip()
+    parts = [part.strip() for part in str(text).split(",")]
+    while parts and not parts[-1]:
+        parts.pop()  # a trailing comma ('0,0.2,') is harmless
+    for part in parts:
         if not part:
-            continue
+            raise SectionError(f"--sections {text!r}: an empty position between commas (a "
+                               f"value left out?); give positions in mm, e.g. 0,0.2,0.4")
         try:
             value = float(part)
         except ValueError:
