@@ -77,6 +77,14 @@ def test_summary_json_on_stdout_parses_whole(tmp_path):
     assert proc.stderr == ""
 
 
+def test_csv_on_stdout_and_the_wrote_line_on_stderr(tmp_path):
+    """Without -q the file written is named on stderr, as batch does (before: nothing)."""
+    proc = run("solve", *WAVY, "-o", "w.nc", "--format", "csv", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[0].startswith("y,row,force,")
+    assert proc.stderr.splitlines()[-1] == "wrote w.nc"
+
+
 def test_quiet_with_no_summary_prints_nothing(tmp_path):
     proc = run("solve", *WAVY, "-o", "w.nc", "-q", cwd=tmp_path)
     assert proc.returncode == 0

@@ -147,7 +147,8 @@ def solve(
     if result.dataset.attrs.get("edge_load_sections", "none") != "none":
         console.print(edge_load_line(result.dataset, total), markup=False, soft_wrap=True)
     if not quiet or summary in (SummaryFormat.json, SummaryFormat.csv):
-        print_summary(result.dataset, summary, console, written, all_rows=all_rows)
+        print_summary(result.dataset, summary, console, None if quiet else written,
+                      all_rows=all_rows)
     if failed:
         console.print(failed_line(failed, total, set(skipped)), markup=False, soft_wrap=True)
         report_internal_errors(console, [(f"y={s.y:g}", s.status, s.status_message,
@@ -203,17 +204,16 @@ def failed_line(failed, total: int, skipped_rows: set) -> str:
 def print_summary(ds, fmt, console, written=None, *, all_rows: bool = False):
     from roughcli.results.report import rows_to_csv, rows_to_json, run_parameters, summary_rows
 
+    if fmt == SummaryFormat.none:
+        return
     rows = summary_rows(ds)
     if fmt == SummaryFormat.json:
         sys.stdout.write(rows_to_json(rows, run_parameters(ds)) + "\n")
-        return
-    if fmt == SummaryFormat.csv:
+    elif fmt == SummaryFormat.csv:
         sys.stdout.write(rows_to_csv(rows))
-        return
-    if fmt == SummaryFormat.none:
-        return
-    console.print(summary_table(ds, rows, all_rows=all_rows, width=console.width))
-    if written is not None:
+    else:
+        console.print(summary_table(ds, rows, all_rows=all_rows, width=console.width))
+    if written is not None:  # on stderr, also beside csv/json rows on stdout (as batch)
         console.print(f"wrote {written}", markup=False)
 
 
