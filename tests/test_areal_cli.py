@@ -300,6 +300,7 @@ def test_summary_csv_and_json_parse_back(cli, map64, tmp_path):
     again = cli("solve", map64, "--areal", "--mean-pressure", PBAR, "--sections", "0,0.4",
                 "-o", tmp_path / "b.nc", "--format", "csv")
     assert list(csv.DictReader(io.StringIO(again.stdout)))[0]["force"] == rows[0]["force"]
+    assert stderr_of(again).splitlines()[-1] == f"wrote {tmp_path / 'b.nc'}"  # stderr only
     table = cli("summary", out)
     assert table.exit_code == 0
     # the human table goes to stderr, stdout stays empty (data only with csv/json)

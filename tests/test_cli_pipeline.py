@@ -83,6 +83,11 @@ def test_csv_on_stdout_and_the_wrote_line_on_stderr(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines()[0].startswith("y,row,force,")
     assert proc.stderr.splitlines()[-1] == "wrote w.nc"
+    sweep = run("sweep", *WAVY, "--loads", "100,200", "-o", "s.nc", "--format", "csv",
+                cwd=tmp_path)
+    assert sweep.returncode == 0, sweep.stderr
+    assert len(sweep.stdout.splitlines()) == 1 + 2  # the header and one row per step
+    assert sweep.stderr.splitlines()[-1] == "wrote s.nc"
 
 
 def test_quiet_with_no_summary_prints_nothing(tmp_path):

@@ -77,7 +77,7 @@ def solve_areal_command(input: Path, cfg, output: Path | None, *, overwrite: boo
     if warning:
         console.print(f"roughcontact: warning: {warning}", markup=False, soft_wrap=True)
     if not quiet or summary in ("json", "csv"):
-        print_areal_summary(ds, summary, console, written)
+        print_areal_summary(ds, summary, console, None if quiet else written)
     from roughcli.solvers import SUCCESS_STATUSES
 
     bad = [] if result.success else [f"areal ({result.scalars['status_message']})"]
@@ -256,11 +256,10 @@ def areal_tables(ds, *, all_rows: bool = False, width: int | None = None):
 def print_areal_summary(ds, fmt: str, console, written=None):
     """table (on ``console``), json or csv (stdout), none."""
     fmt = getattr(fmt, "value", fmt)
-    if fmt == "json":
-        sys.stdout.write(areal_json(ds) + "\n")
-        return
-    if fmt == "csv":
-        sys.stdout.write(areal_csv(ds))
+    if fmt in ("json", "csv"):
+        sys.stdout.write(areal_json(ds) + "\n" if fmt == "json" else areal_csv(ds))
+        if written is not None:  # on stderr, beside the rows on stdout
+            console.print(f"wrote {written}", markup=False)
         return
     if fmt == "none":
         return

@@ -178,7 +178,7 @@ def _sweep(input, cfg, steps, *, loaded, areal, output, overwrite, fmt, strict, 
         stopped(exc, f"after {done[0]} of {total} steps", out_path, out_state)
     wrote(written)
     if not quiet or fmt != CurveFormat.table:
-        print_curves(ds, fmt, console, written, all_rows=all_rows)
+        print_curves(ds, fmt, console, None if quiet else written, all_rows=all_rows)
     import numpy as np
 
     from roughcli.solvers import SUCCESS_STATUSES
@@ -210,11 +210,11 @@ def print_curves(ds, fmt, console, written=None, *, all_rows: bool = False):
     from roughcli.results.report import rows_to_csv, run_parameters
 
     rows = curve_rows(ds)
-    if fmt == CurveFormat.json:
-        sys.stdout.write(curves_to_json(rows, run_parameters(ds)) + "\n")
-        return
-    if fmt == CurveFormat.csv:
-        sys.stdout.write(rows_to_csv(rows))
+    if fmt in (CurveFormat.json, CurveFormat.csv):
+        sys.stdout.write(curves_to_json(rows, run_parameters(ds)) + "\n" if fmt == CurveFormat.json
+                         else rows_to_csv(rows))
+        if written is not None:  # on stderr, beside the rows on stdout
+            console.print(f"wrote {written}", markup=False)
         return
     console.print(curves_table(ds, rows, all_rows=all_rows, width=console.width))
     from roughcli.results.contact_laws import has_contact_laws
