@@ -472,6 +472,9 @@ def test_contact_law_table_flags_a_power_fit_with_omega_at_bound(cli, small_map_
     assert "ok" in cells[0] and "Omega at bound" in cells[1] and "Omega at bound" not in cells[0]
     assert ("power fit of 1 of 2 sections: Omega at the end of the searched interval, so the "
             "steps do not determine it") in " ".join(fits.split())
+    # no blind advice to use Greenwood-Tripp instead (it misfits plateau surfaces)
+    assert "is the one to use" not in err
+    assert "an alternative only where its residual, GT resid., is small too" in " ".join(err.split())
 
 
 # --- help cosmetics ------------------------------------------------------------------------

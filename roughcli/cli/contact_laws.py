@@ -50,7 +50,8 @@ def fits_table(ds, *, all_rows: bool = False, width: int | None = None):
                  f"{len(at_bound)} of {len(fits)} sections")
         notes = [f"power fit of {where}: Omega at the end of the searched interval, so the "
                  f"steps do not determine it (A, Omega, z describe the fitted h/sigma range "
-                 f"only; the Greenwood-Tripp fit, or a sweep to higher loads, is the one to use)"]
+                 f"only; sweep to higher loads to fix Omega; the Greenwood-Tripp fit is an "
+                 f"alternative only where its residual, GT resid., is small too)"]
     return build_tables("asperity contact laws: p_c = K E* F_5/2(h/sigma) and "
                         "p_c = A (Omega - h/sigma)^z (log least squares)", cols, fits,
                         all_rows=all_rows, width=width, what="sections", notes=notes)
