@@ -11,6 +11,7 @@ __all__ = [
     "RoughContactError",
     "InputFileError",
     "InputFormatError",
+    "InvalidPointsError",
     "MetadataError",
     "ParameterError",
     "SectionError",
@@ -34,6 +35,18 @@ class InputFileError(RoughContactError, FileNotFoundError):
 
 class InputFormatError(RoughContactError, ValueError):
     """The input file is not of a readable format or its content is malformed."""
+
+
+class InvalidPointsError(InputFormatError):
+    """A section has invalid points and ``--missing error`` refuses them.
+
+    ``where`` names the section (e.g. "section y = 0.02 mm (row 2)"), ``what`` says what
+    it has ("2 invalid points (longest run 1)", "no valid point"): the areal mode words
+    the same refusal for the whole map."""
+
+    def __init__(self, message: str, where: str = "", what: str = ""):
+        super().__init__(message)
+        self.where, self.what = where, what
 
 
 class MetadataError(RoughContactError, ValueError):

@@ -135,6 +135,13 @@ def b_nan_section_h5(tmp):
             "error"]
 
 
+def b_nan_areal_csv(tmp):
+    z = small_heights_um()
+    z[2, [3, 9]] = np.nan
+    return ["solve", _csv(tmp, "nan.csv", z=z), "--areal", "--mean-pressure", "10",
+            "--missing", "error"]
+
+
 def b_nan_row_csv(tmp):
     z = small_heights_um()
     z[2, :] = np.nan  # the whole chosen row
@@ -328,6 +335,10 @@ CASES = {
     # error before any solve with --missing error
     "nan in chosen section (csv)": (b_nan_section_csv, NAN_MESSAGE),
     "nan in chosen section (h5)": (b_nan_section_h5, NAN_MESSAGE),
+    "nan in the map, areal": (b_nan_areal_csv, r"the areal mode solves the whole map, but "
+                              r"section y = 0\.02 mm \(row 2\) has 2 invalid points \(longest "
+                              r"run 1\) \(--missing error\): use --missing interpolate to fill "
+                              r"the map's invalid points, or crop the map$"),
     "chosen section all nan": (b_nan_row_csv, r"section y = 0\.02 mm \(row 2\) has no valid "
                                r"point: use --missing interpolate or --missing drop, or "
                                r"choose other sections"),

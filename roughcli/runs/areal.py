@@ -41,7 +41,7 @@ import numpy as np
 from roughcli.config import RunConfig
 from roughcli.contact.areal import ArealOperator, areal_coordinates, areal_gap
 from roughcli.contact.gap import reduced_radius
-from roughcli.errors import InputFormatError, ParameterError, RoughContactError
+from roughcli.errors import InputFormatError, InvalidPointsError, ParameterError, RoughContactError
 from roughcli.io import ReadOptions, read_heightmap, reader_for
 from roughcli.results.areal import ArealResult, SectionComparison, areal_result
 from roughcli.results.attrs import areal_attrs as results_areal_attrs
@@ -222,7 +222,13 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     # sections' profile filter, so prepare() runs without a filter.
     every_row = cfg.with_values(sections__positions=None, sections__every=None, sections__all=True,
                                 input__lambda_c=None, input__lambda_s=None)
-    base = prepare(source, every_row, sections_memory_check=False)  # checked above
+    try:
+        base = prepare(source, every_row, sections_memory_check=False)  # checked above
+    except InvalidPointsError as exc:  # --missing error: no other sections to choose here
+        raise InputFormatError(
+            f"the areal mode solves the whole map, but {exc.where or 'a row'} has "
+            f"{exc.what or 'invalid points'} (--missing error): use --missing interpolate "
+            f"to fill the map's invalid points, or crop the map") from None
     hm = base.heightmap
     if hm.ny < 2:
         raise InputFormatError(f"{path.name!r} is a single profile: the areal mode needs a map "

@@ -11,7 +11,7 @@ uniform grid, so each section is treated by one policy (``--missing``):
     skipped, with a message that names the run, so the user can raise ``--max-gap`` or
     choose other sections.
 ``error``
-    Any invalid point is an error (:class:`~roughcli.errors.InputFormatError`), a
+    Any invalid point is an error (:class:`~roughcli.errors.InvalidPointsError`), a
     section with no valid point too.
 ``drop``
     A section with any invalid point is skipped (not solved); the others are solved.
@@ -29,7 +29,7 @@ from enum import Enum
 
 import numpy as np
 
-from roughcli.errors import InputFormatError, ParameterError
+from roughcli.errors import InvalidPointsError, ParameterError
 
 __all__ = ["MissingPolicy", "MissingResult", "fill_missing", "runs_of_invalid",
            "DEFAULT_MAX_GAP", "DEFAULT_MAX_INVALID_FRACTION"]
@@ -149,10 +149,9 @@ def fill_missing(
     if policy == "error":  # any invalid point, a section without one valid point too
         what = ("no valid point" if n_invalid == n
                 else f"{n_invalid} invalid points (longest run {longest})")
-        raise InputFormatError(
+        raise InvalidPointsError(
             f"{label} has {what}: use --missing interpolate or --missing drop, or choose "
-            f"other sections"
-        )
+            f"other sections", where=label, what=what)
     if n_invalid == n:
         return skipped("no valid point")
     if fraction > max_invalid_fraction:
