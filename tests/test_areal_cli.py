@@ -360,8 +360,10 @@ def _cli_peak_rss_mib(tmp_path, n: int, *args) -> float:
             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
     cmd = [sys.executable, "-c", prog, sys.executable, "-m", "roughcli", args[0], str(path),
            *args[1:], "-o", str(tmp_path / "o.nc"), "-q"]
-    env = dict(os.environ, PYTHONPATH=str(Path(roughcli.__file__).resolve().parents[1]),
-               OPENBLAS_NUM_THREADS="1")
+    # a fixed environment, not this process's: a Dask cluster started by an earlier test
+    # in this process left MALLOC_TRIM_THRESHOLD_ in it, which lowered the peak by 20 %
+    env = {"PYTHONPATH": str(Path(roughcli.__file__).resolve().parents[1]),
+           "PATH": os.environ.get("PATH", "/usr/bin:/bin"), "OPENBLAS_NUM_THREADS": "1"}
     out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path,
                          env=env)
     return int(out.stdout.split()[-1]) / 1024  # KiB -> MiB

@@ -215,9 +215,11 @@ def test_resume_with_other_steps_or_a_section_batch_is_refused(swept, maps, cfg,
 @pytest.mark.slow  # starts a LocalCluster of two processes: ~20 s on the loaded 2-core machine
 def test_dask_local_cluster_gives_the_same_sweeps(swept, maps, cfg):
     pytest.importorskip("distributed")
+    environ = dict(os.environ)
     ds = run_areal_batch(maps, cfg, executor="dask-local", workers=2,
                          mean_pressures=PRESSURES)
     _assert_same(ds, swept)
+    assert dict(os.environ) == environ  # the nanny's MALLOC_TRIM_THRESHOLD_ & co. undone
 
 
 def test_dask_address_gives_the_same_solves(solved, maps, cfg_p):

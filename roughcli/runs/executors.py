@@ -11,6 +11,7 @@ thread in the process).
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 from pathlib import Path
@@ -278,6 +279,24 @@ def quiet_cancelled_future_reports() -> None:
     threading.excepthook = excepthook
 
 
+@contextlib.contextmanager
+def _kept_environ(environ: dict):
+    """Give this process back its environment after the block: distributed's nanny sets
+    MALLOC_TRIM_THRESHOLD_, OMP/MKL/OPENBLAS_NUM_THREADS, PYTHONHASHSEED and
+    __DASK_PARENT_PID in ``os.environ`` to pass them to its workers, and leaves them, so
+    every process the caller starts afterwards inherited them (glibc then trimmed the
+    heap of a later CLI run: its peak RSS 155 MiB instead of 190, which failed the
+    memory-estimate test after the docs' Dask example)."""
+    try:
+        yield
+    finally:
+        for key in [k for k in os.environ if k not in environ]:
+            del os.environ[key]
+        for key, value in environ.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
+
+
 class DaskExecutor:
     """A Dask cluster: ``"local"`` (a LocalCluster), an address, or a ``Client``."""
 
@@ -295,7 +314,8 @@ class DaskExecutor:
             # A Ctrl-C goes to the whole process group: the workers ignore SIGINT (the
             # preload's dask_setup below; held while they start), so this process alone
             # reports it (one line, exit 130) and close() ends the workers.
-            with held_signals():
+            environ = dict(os.environ)
+            with held_signals(), _kept_environ(environ):
                 # The scheduler always serves HTTP (health, metrics), on port 8787 unless
                 # told otherwise: with 8787 taken (another cluster on the machine) it said
                 # so in a UserWarning on stderr. A free loopback port says nothing.
