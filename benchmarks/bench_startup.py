@@ -49,7 +49,9 @@ Where the map command's time went, before (main at 319ef39, ``python
 
 The whole command (``--only map --repeat 5``, load 1.0): 2.14 s wall, 3.03 s CPU against
 3.09 s and 3.09 s at that stop; at the next (the console script's exit without teardown,
-no dask import; load 1.3): 2.06 s and 3.00 s against 2.53 s and 3.50 s. The rest of its
+no dask import; load 1.3): 2.06 s and 3.00 s against 2.53 s and 3.50 s; at the one after
+(the summit start, tasks of 32 sections; ``--repeat 9``, load 1.6): 1.72 s and 2.45 s
+against 1.93 s and 2.87 s (README "Speed" has all four paired runs). The rest of its
 wall time beyond the phases: ~0.05 s starting Python and ~0.15 s typer (the 0.33 to
 0.40 s of interpreter teardown after the command returned is skipped now; README "Speed").
 """
