@@ -1,7 +1,7 @@
 """Start-up and whole-command times: this tree against another checkout (the previous commit).
 
     python benchmarks/bench_startup.py [--code /work/main] [--repeat 3] [--no-sweep]
-        [--no-areal] [--only help|map|sweep|areal] [--phases-only]
+        [--no-areal] [--only help|map|sweep|areal] [--phases-only] [--areal-warm]
 
 Every row is a fresh process (``python -m roughcli ...`` with ``PYTHONPATH`` set to the
 tree measured), the two trees interleaved run by run so that both see the same load; each
@@ -179,6 +179,33 @@ def _phases():
     return out
 
 
+def _areal_warm() -> None:
+    """The areal command twice in this process: the second run's wall time beside its
+    solve_time is what the command costs outside the solve once everything is imported
+    (reading, the form pass, the compared sections, the result and the write)."""
+    import xarray as xr
+
+    from roughcli.cli import main as cli_main
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "a.nc"
+        args = ["roughcontact", "solve", str(SAMPLE), "--config", str(CONFIG), "--areal",
+                "--mean-pressure", "10", "--fields", "-q", "-o", str(out), "--overwrite"]
+        for run in ("first (imports included)", "second (warm)"):
+            sys.argv = list(args)
+            start = time.perf_counter()
+            try:
+                cli_main()
+            except SystemExit as exc:
+                if exc.code:
+                    raise
+            wall = time.perf_counter() - start
+            with xr.open_dataset(out, engine="h5netcdf") as ds:
+                solve = float(ds["solve_time"])
+            print(f"areal command, {run:26s} wall {wall:.2f} s, solve {solve:.2f} s, "
+                  f"outside {wall - solve:.2f} s")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--code", "--against", dest="code", type=Path,
@@ -191,7 +218,12 @@ def main(argv=None) -> int:
     parser.add_argument("--only", choices=["help", "map", "sweep", "areal"],
                         help="one command only (and no phases)")
     parser.add_argument("--phases-only", action="store_true")
+    parser.add_argument("--areal-warm", action="store_true",
+                        help="the areal command twice in one process (its outside, warm)")
     args = parser.parse_args(argv)
+    if args.areal_warm:
+        _areal_warm()
+        return 0
     if args.phases_only:
         _print_phases()
         return 0
