@@ -338,3 +338,15 @@ def interrupt_after_first_file(monkeypatch, module, name: str):
 
     monkeypatch.setattr(module, name, interrupted)
     return real
+
+
+def raise_once(real, exc_type, calls: list):
+    """``real`` wrapped so that its first call raises ``exc_type()`` (a signal injected at
+    that point) and later calls run it; every call is appended to ``calls``."""
+    def wrapper(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise exc_type()
+        return real(*args, **kwargs)
+
+    return wrapper

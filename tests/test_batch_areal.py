@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import interrupt_after_first_file, noise_maps, stderr_of
+from conftest import interrupt_after_first_file, noise_maps, raise_once, stderr_of
 from typer.testing import CliRunner
 
 import roughcli.cli.batch  # noqa: F401  (registers `batch`)
@@ -416,15 +416,7 @@ def test_a_signal_after_the_last_map_saves_every_map(maps, solved, tmp_path, mon
     import roughcli.runs.batch_areal as batch_areal
     from roughcli.cli._signals import Terminated
 
-    real, calls = batch_areal._combine, []
-
-    def once(*a, **k):
-        calls.append(1)
-        if len(calls) == 1:
-            raise Terminated()
-        return real(*a, **k)
-
-    monkeypatch.setattr(batch_areal, "_combine", once)
+    monkeypatch.setattr(batch_areal, "_combine", raise_once(batch_areal._combine, Terminated, []))
     out = tmp_path / "t.nc"
     r = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", str(PBAR),
                             "--workers", "1", "-o", str(out)])

@@ -19,7 +19,7 @@ import threading
 import time
 
 import pytest
-from conftest import REPO, SAMPLE_DATA, stderr_of
+from conftest import REPO, SAMPLE_DATA, raise_once, stderr_of
 
 LINER = SAMPLE_DATA / "liner.h5"
 STOP_TIMEOUT = 15.0  # s from the signal to the exit; a correct run needs well under 1 s
@@ -303,15 +303,8 @@ def test_a_batch_interrupted_after_its_last_file_saves_every_file(
 
     calls = []
     if where == "records combined":
-        real = batch_mod.combine_records
-
-        def once(*a, **k):
-            calls.append(1)
-            if len(calls) == 1:
-                raise exc_type()
-            return real(*a, **k)
-
-        monkeypatch.setattr(batch_mod, "combine_records", once)
+        monkeypatch.setattr(batch_mod, "combine_records",
+                            raise_once(batch_mod.combine_records, exc_type, calls))
     else:
         real_get = batch_mod.get_executor
 

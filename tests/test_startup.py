@@ -159,10 +159,9 @@ def test_meanwhile_runs_in_a_thread_only_beside_workers():
 
 # --- xarray without dask.array ------------------------------------------------------------
 
-_MAP_COMMAND = """
+_DASK_PROBE = """
 import sys
-sys.argv = ["roughcontact", {command!r}, {liner!r}, "--config", {config!r}, *{extra!r},
-            "-o", {out!r}, "-q"]
+sys.argv = ["roughcontact", *{args!r}]
 from roughcli.cli._app import main
 try:
     main()
@@ -170,6 +169,12 @@ except SystemExit as exc:
     assert not exc.code, exc.code
 print("dask.array" in sys.modules, "dask" in sys.modules)
 """
+
+
+def _probe_dask(*args) -> str:
+    """Run ``roughcontact ARGS`` in a fresh process: its stdout, then whether dask.array
+    and dask were imported ("True"/"False" on the last line)."""
+    return _run(_DASK_PROBE.format(args=[str(a) for a in args]))
 
 
 def _run(code: str) -> str:
@@ -187,8 +192,8 @@ def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     import xarray as xr
 
     def run(command, out, *extra):
-        return _run(_MAP_COMMAND.format(command=command, liner=str(LINER), config=str(CONFIG),
-                                        extra=list(extra), out=str(tmp_path / out))).split()
+        return _probe_dask(command, LINER, "--config", CONFIG, *extra, "-o", tmp_path / out,
+                           "-q").split()
 
     assert run("solve", "m.nc", "--every", "5") == ["False", "False"]
     with xr.open_dataset(tmp_path / "m.nc", engine="h5netcdf") as ds:
@@ -203,27 +208,14 @@ def test_the_map_and_areal_commands_import_no_dask(tmp_path):
     assert run("sweep", "s.nc", "--every", "100", "--loads", "1:50:log3") == ["False", "False"]
     assert run("batch", "b.nc", "--every", "100", "--workers", "1") == ["False", "False"]
     assert run("batch", "ab.nc", "--areal", "--mean-pressure", "10") == ["False", "False"]
-    areal_summary = _run(_SUMMARY.format(path=str(tmp_path / "ab.nc"))).splitlines()
+    areal_summary = _probe_dask("summary", tmp_path / "ab.nc", "--format", "csv").splitlines()
     assert areal_summary[-1] == "False False"
     assert areal_summary[0].startswith("kind,file,force,")
-    summary = _run(_SUMMARY.format(path=str(tmp_path / "s.nc"))).splitlines()
+    summary = _probe_dask("summary", tmp_path / "s.nc", "--format", "csv").splitlines()
     assert summary[-1] == "False False"
     assert summary[0].startswith("y,row,step,")
     with xr.open_dataset(tmp_path / "b.nc", engine="h5netcdf") as ds:
         assert ds.sizes["file"] == 1 and ds.sizes["section"] == 8
-
-
-_NETCDF_INPUT = """
-import sys
-sys.argv = ["roughcontact", "solve", {path!r}, "--mean-pressure", "10", "--sections", "0",
-            "-o", {out!r}, "-q"]
-from roughcli.cli._app import main
-try:
-    main()
-except SystemExit as exc:
-    assert not exc.code, exc.code
-print("dask.array" in sys.modules, "dask" in sys.modules)
-"""
 
 
 @pytest.mark.skipif(__import__("importlib").util.find_spec("dask") is None,
@@ -234,24 +226,14 @@ def test_a_netcdf_height_map_is_read_without_importing_dask(tmp_path):
     import xarray as xr
 
     out = tmp_path / "n.nc"
-    assert _run(_NETCDF_INPUT.format(path=str(REPO / "tests" / "data" / "nc-1.nc"),
-                                     out=str(out))).split() == ["False", "False"]
+    assert _probe_dask("solve", REPO / "tests" / "data" / "nc-1.nc", "--mean-pressure", "10",
+                       "--sections", "0", "-o", out, "-q").split() == ["False", "False"]
     with xr.open_dataset(out, engine="h5netcdf") as ds:
         nx = int(str(ds.attrs["input_shape"]).split(" x ")[1])
         length = nx * float(ds.attrs["pixel_size_x_mm"])
         assert float(ds.force.values[0]) == pytest.approx(10.0 * length, rel=1e-9)  # N/mm
 
 
-_SUMMARY = """
-import sys
-sys.argv = ["roughcontact", "summary", {path!r}, "--format", "csv"]
-from roughcli.cli._app import main
-try:
-    main()
-except SystemExit as exc:
-    assert not exc.code, exc.code
-print("dask.array" in sys.modules, "dask" in sys.modules)
-"""
 
 
 _DASK_AFTER = """
