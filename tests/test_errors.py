@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import errno
 import math
+import os
 import re
 
 import numpy as np
@@ -552,6 +553,14 @@ def test_write_netcdf_library(tmp_path, monkeypatch):
         check_output_path("-", False)
     with pytest.raises(OSError):  # OutputError is an OSError too
         check_output_path(tmp_path, False)
+    import roughcli.io.output as output_mod
+
+    with monkeypatch.context() as m:  # a read-only folder (root writes anywhere: simulated)
+        m.setattr(output_mod.os, "access", lambda path, mode: mode != os.W_OK)
+        with pytest.raises(OutputError, match=r"^output folder '.*' is not writable: choose "
+                                              r"another folder with -o, or change its "
+                                              r"permissions$"):
+            check_output_path(tmp_path / "c.nc", False)
     _enospc_to_netcdf(monkeypatch)
     with pytest.raises(OutputError, match=r"no space left on the device to write"):
         write_netcdf(ds, tmp_path / "b.nc")

@@ -107,7 +107,8 @@ def check_target(path, overwrite: bool, *, what: str = "a file path ending in .n
     if not parent.is_dir():
         raise OutputError(f"output folder {str(parent)!r} does not exist: create it first")
     if not os.access(parent, os.W_OK):
-        raise OutputError(f"output folder {str(parent)!r} is not writable")
+        raise OutputError(f"output folder {str(parent)!r} is not writable: choose another "
+                          f"folder with -o, or change its permissions")
     return path
 
 
