@@ -308,14 +308,14 @@ class DaskExecutor:
         self.distributed = distributed
         self.cluster = None
         self.own_client = True
+        self.environ = dict(os.environ)
         if isinstance(target, distributed.Client):
             self.client, self.own_client = target, False
         elif target == "local":
             # A Ctrl-C goes to the whole process group: the workers ignore SIGINT (the
             # preload's dask_setup below; held while they start), so this process alone
             # reports it (one line, exit 130) and close() ends the workers.
-            environ = dict(os.environ)
-            with held_signals(), _kept_environ(environ):
+            with held_signals(), _kept_environ(self.environ):
                 # The scheduler always serves HTTP (health, metrics), on port 8787 unless
                 # told otherwise: with 8787 taken (another cluster on the machine) it said
                 # so in a UserWarning on stderr. A free loopback port says nothing.
@@ -345,7 +345,8 @@ class DaskExecutor:
         if self.own_client:
             self.client.close()
         if self.cluster is not None:
-            self.cluster.close()
+            with _kept_environ(self.environ):  # (a worker restarted meanwhile set it again)
+                self.cluster.close()
 
 
 def get_executor(kind: str, workers: int, *, dask=None, tasks: int | None = None):
