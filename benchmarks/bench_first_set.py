@@ -9,7 +9,10 @@ FFT products, and CPU (the minimum over ``--repeat`` runs; one BLAS thread). Cas
 - the liner: every 7th row of ``sample_data/liner.h5`` (plane-levelled, R = 1000 mm as
   ``configs/paper-liner.toml``) at 0.3, 1 and 3 times its g0 = 9e-5 mm (101 sections);
 - synthetic self-affine profiles (Hurst 0.8 and 0.5, RMS 1e-3 mm, L = 1 mm, R = 1000 mm,
-  E' = 115 GPa; 20 seeds) of 702, 1024 and 4096 nodes, g0 = -0.3, -1 and -3 RMS.
+  E' = 115 GPa; 20 seeds) of 702, 1024 and 4096 nodes, g0 = -0.3, -1 and -3 RMS;
+- short random walks with plateaus (25 of 60, 200 and 450 nodes, h = 2 um, each its own
+  g0), elastic and capped at H = 200 MPa (no coarse levels at these sizes: the first set
+  is the fine grid's).
 
 ``--code DIR`` runs the same cases on the checkout in DIR (e.g. the previous commit,
 ``git worktree add --detach /tmp/wt-head HEAD~1``) in a child process, and prints both.
@@ -50,7 +53,21 @@ def _cases():
     prep = pl.prepare(ROOT / "sample_data" / "liner.h5", cfg)
     liner = [pl.section_inputs(prep, k)[2] for k in prep.rows]
     for f in (0.3, 1.0, 3.0):
-        yield f"liner, {f:g} x g0", liner, prep.g0 * f, prep.heightmap.dx
+        yield f"liner, {f:g} x g0", liner, prep.g0 * f, prep.heightmap.dx, None
+    # short random-walk profiles with plateaus (no coarse levels below 512 nodes), elastic
+    # and capped at H = 200 MPa, each with its own g0 (5 to 90 % of the way to the median)
+    walk = np.random.default_rng(7)
+    for n in (60, 200, 450):
+        x = np.linspace(-1.0, 1.0, n)
+        gaps, g0s = [], []
+        for _ in range(25):
+            g = np.cumsum(walk.normal(size=n)) * 1e-4 + walk.uniform(0, 0.05) * x * x
+            g = np.round(g, int(walk.integers(4, 7)))
+            gaps.append(g)
+            g0s.append(-(g.min() + walk.uniform(0.05, 0.9) * (np.median(g) - g.min())))
+        for hardness in (None, 200.0):
+            label = f"walk, n = {n}" + (", H = 200 MPa" if hardness else "")
+            yield label, gaps, g0s, 0.002, hardness
     rng = np.random.default_rng(1)
     for hurst in (0.8, 0.5):
         for n in (702, 1024, 4096):
@@ -65,7 +82,7 @@ def _cases():
                 z *= 1e-3 / z.std()
                 gaps.append(x * x / 2000.0 - z + z.max())
             for f in (0.3, 1.0, 3.0):
-                yield f"H = {hurst:g}, n = {n}, g0 = -{f:g} RMS", gaps, -f * 1e-3, h
+                yield f"H = {hurst:g}, n = {n}, g0 = -{f:g} RMS", gaps, -f * 1e-3, h, None
 
 
 def measure(repeat: int) -> list[dict]:
@@ -92,14 +109,16 @@ def measure(repeat: int) -> list[dict]:
     _fast._Grid.matvec, _fast._dense_solve, _fast._pcg_solve = (
         counted_matvec, counted_dense, counted_pcg)
     rows = []
-    for label, gaps, g0, h in _cases():
+    for label, gaps, g0, h, hardness in _cases():
         op = InfluenceOperator(gaps[0].size, h, E_STAR, 1.0, "free")
-        solver = make_solver(op, "fast", tol=1e-8, max_iter=None, load_control=False)
+        solver = make_solver(op, "fast", tol=1e-8, max_iter=None, load_control=False,
+                             hardness=hardness)
+        g0s = g0 if isinstance(g0, list) else [g0] * len(gaps)
         cpu = []
         for _ in range(repeat):
             count.update(products=0, reduced=0, dense_mflop=0.0, pcg=0)
             t = time.process_time()
-            forces = [solver(g, g0=g0).force for g in gaps]
+            forces = [solver(g, g0=g0k).force for g, g0k in zip(gaps, g0s)]
             cpu.append(time.process_time() - t)
         rows.append(dict(case=label, cpu=min(cpu), forces=forces, **count))
     return rows

@@ -316,3 +316,7 @@ def test_first_set_under_displacement_control_is_the_touching_summits():
     # one node interferes: it alone is the first set
     active, _, _ = _initial_sets(gap, -float(gap.min()) - 1e-12, None, None, None, 1.0)
     assert np.flatnonzero(active).tolist() == [lowest[0]]
+    # with a hardness cap, every interfering node (the summits took more set updates
+    # there: 166 -> 214 on short capped profiles, a reviewer's count)
+    active, _, _ = _initial_sets(gap, g0, None, None, 200.0, 1.0)
+    assert np.array_equal(active, (g0 + gap) < 0)

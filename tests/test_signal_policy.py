@@ -223,6 +223,8 @@ def test_a_repeated_signal_within_the_grace_is_recorded_not_raised(monkeypatch):
         _signals.reset()
 
 
+@pytest.mark.skipif(sys.version_info >= (3, 12),
+                    reason="CPython 3.12's terminate_broken ignores a cancelled future itself")
 def test_the_pool_race_of_a_cancelled_future_is_not_reported(monkeypatch, capfd):
     """CPython 3.11's process-pool manager thread, failing the futures of a pool whose
     workers were ended, dies on one the main thread had just cancelled (a traceback on

@@ -288,6 +288,36 @@ def test_a_batch_interrupted_while_writing_saves_every_file(exc_type, code, word
         assert set(ds.file_status.values) == {"ok"}
 
 
+@pytest.mark.parametrize("exc_type, code, word", _exit_cases())
+def test_a_batch_interrupted_as_its_progress_bar_closes_saves_every_file(
+        exc_type, code, word, cli, tmp_path, monkeypatch, small_map_csv):
+    """The signal as the progress display is taken down, after the batch returned
+    (a reviewer's injection; before: "no output written")."""
+    import contextlib
+    import shutil
+
+    import roughcli.cli.batch as cli_batch
+
+    real = cli_batch.progress_callback
+
+    @contextlib.contextmanager
+    def closing_with_a_signal(*a, **k):
+        with real(*a, **k) as callback:
+            yield callback
+        raise exc_type()
+
+    monkeypatch.setattr(cli_batch, "progress_callback", closing_with_a_signal)
+    second = tmp_path / "second.csv"
+    shutil.copy(small_map_csv, second)
+    out = tmp_path / "b.nc"
+    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
+              "--workers", "1", "-o", out)
+    assert res.exit_code == code
+    assert stderr_of(res).splitlines()[-1] == (
+        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
+    assert out.exists()
+
+
 @pytest.mark.parametrize("where", ["pool shut down", "records combined"])
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
 def test_a_batch_interrupted_after_its_last_file_saves_every_file(

@@ -150,7 +150,7 @@ def batch(
                 callbacks = {"on_file_done": _counting_files(done),
                              "on_progress": _counting_sections(callback)}
             ds = guarded(debug, run_batch_, paths, cfg, **callbacks, **kwargs)
-        solved[0] = ds
+            solved[0] = ds  # here: a signal while the progress bar is taken down keeps it
         if not areal and not (ds["file_status"].values == "ok").any():
             # nothing was read: say why instead of writing a file of NaN (as batch --areal)
             errors = [str(e) for e in ds["file_error"].values]

@@ -523,8 +523,9 @@ class _Violations:
 
 def _initial_sets(gap, g0, fh, p_start, hard, k00):
     """(active, plastic, p) to start from: a warm or coarse start's sets, else the
-    summits of the interference (displacement control, :func:`_summits`) or a local
-    guess (load control)."""
+    summits of the interference (displacement control, elastic: :func:`_summits`), every
+    interfering node (displacement control with a hardness) or a local guess (load
+    control)."""
     n = gap.size
     load = fh is not None
     plastic = np.zeros(n, dtype=bool)
@@ -533,8 +534,11 @@ def _initial_sets(gap, g0, fh, p_start, hard, k00):
             plastic = p_start >= hard
         active = (p_start > 0) & ~plastic
         p = np.where(plastic, hard if hard is not None else 0.0, p_start)
-    elif not load:
+    elif not load and hard is None:
         active = _summits(g0 + gap)
+        p = np.zeros(n)
+    elif not load:  # with a cap the deep interference is plastic: every interfering node
+        active = (g0 + gap) < 0
         p = np.zeros(n)
     else:
         active = _local_guess(gap, fh, k00)
@@ -553,8 +557,10 @@ def _summits(interference):
     Elastic shielding keeps most interfering nodes free (row 33 of the liner at its g0:
     424 of 702 nodes interfere, 29 touch), so a start from every interfering node made
     PDAS shed nodes for several updates. Used on the coarsest level of the coarse-to-fine
-    start and on sections too short for one (docs/solver.md, "Measured and kept").
-    Never empty when a node interferes: the deepest one is a minimum.
+    start and on sections too short for one, elastic only: with a hardness cap the deep
+    interference turns plastic, and the summits took more updates than every interfering
+    node (docs/solver.md, "Measured and kept"). Never empty when a node interferes: the
+    deepest one is a minimum.
     """
     d = interference
     out = d < 0
