@@ -79,9 +79,9 @@ from roughcli.config import build_from_options
 from roughcli.runs import pipeline
 from roughcli.runs.executors import fork_is_safe
 
-def liner(**options):
+def liner(every=25, **options):
     cfg = build_from_options(REPO / "configs" / "paper-liner.toml", command="solve",
-                             fields=True, every=25, **options)
+                             fields=True, every=every, **options)
     return pipeline.prepare(SAMPLE_DATA / "liner.h5", cfg)
 
 assert threading.active_count() == 1, threading.enumerate()
@@ -98,7 +98,8 @@ def _fork_check(body: str) -> None:
 
 def test_forked_workers_give_the_bits_of_one_process():
     _fork_check("""
-prep = liner()  # 29 sections of 702 points
+prep = liner(every=1)  # all 702 sections: tasks of FAST_CHUNK = 32 sections on 2 workers
+assert len(prep.rows) // 16 >= pipeline.FAST_CHUNK
 one = pipeline.solve_sections(prep, workers=1)
 two = pipeline.solve_sections(prep, workers=2)
 assert len(one) == len(two) == prep.rows.size
