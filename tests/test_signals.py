@@ -255,6 +255,26 @@ def test_interrupt_while_writing_in_process(exc_type, code, word, cli, tmp_path,
     assert {p.name for p in tmp_path.iterdir()} == before  # no r.nc, no .part
 
 
+def _batch_of_two_is_saved_whole(cli, tmp_path, small_map_csv, code, word, workers=1):
+    """A batch of two copies of the small map, a signal injected by the caller after both
+    were solved: the exit code, "all of them are in OUT", and both files in OUT."""
+    import shutil
+
+    import xarray as xr
+
+    second = tmp_path / "second.csv"
+    shutil.copy(small_map_csv, second)
+    out = tmp_path / "b.nc"
+    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
+              "--workers", str(workers), "-o", out)
+    assert res.exit_code == code
+    assert stderr_of(res).splitlines()[-1] == (
+        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert ds.sizes["file"] == 2 and ds.sizes["section"] == 2
+        assert set(ds.file_status.values) == {"ok"}
+
+
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
 def test_a_batch_interrupted_while_writing_saves_every_file(exc_type, code, word, cli,
                                                             tmp_path, monkeypatch,
@@ -272,20 +292,8 @@ def test_a_batch_interrupted_while_writing_saves_every_file(exc_type, code, word
             raise exc_type()
         return real(self, store, *a, **k)
 
-    import shutil
-
     monkeypatch.setattr(xr.Dataset, "dump_to_store", interrupted_once)
-    second = tmp_path / "second.csv"
-    shutil.copy(small_map_csv, second)
-    out = tmp_path / "b.nc"
-    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
-              "--workers", "1", "-o", out)
-    assert res.exit_code == code
-    assert stderr_of(res).splitlines()[-1] == (
-        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
-    with xr.open_dataset(out, engine="h5netcdf") as ds:
-        assert ds.sizes["file"] == 2 and ds.sizes["section"] == 2
-        assert set(ds.file_status.values) == {"ok"}
+    _batch_of_two_is_saved_whole(cli, tmp_path, small_map_csv, code, word)
 
 
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
@@ -294,7 +302,6 @@ def test_a_batch_interrupted_as_its_progress_bar_closes_saves_every_file(
     """The signal as the progress display is taken down, after the batch returned
     (a reviewer's injection; before: "no output written")."""
     import contextlib
-    import shutil
 
     import roughcli.cli.batch as cli_batch
 
@@ -307,15 +314,7 @@ def test_a_batch_interrupted_as_its_progress_bar_closes_saves_every_file(
         raise exc_type()
 
     monkeypatch.setattr(cli_batch, "progress_callback", closing_with_a_signal)
-    second = tmp_path / "second.csv"
-    shutil.copy(small_map_csv, second)
-    out = tmp_path / "b.nc"
-    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
-              "--workers", "1", "-o", out)
-    assert res.exit_code == code
-    assert stderr_of(res).splitlines()[-1] == (
-        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
-    assert out.exists()
+    _batch_of_two_is_saved_whole(cli, tmp_path, small_map_csv, code, word)
 
 
 @pytest.mark.parametrize("where", ["pool shut down", "records combined"])
@@ -325,9 +324,7 @@ def test_a_batch_interrupted_after_its_last_file_saves_every_file(
     """The signal inside the batch run after its last file, while the pool shuts down or
     the records are combined (before: "interrupted after 2 of 2 files; no output
     written", seen by a reviewer with timeout -s INT near the end of a batch)."""
-    import shutil
 
-    import xarray as xr
 
     import roughcli.runs.batch as batch_mod
 
@@ -352,18 +349,8 @@ def test_a_batch_interrupted_after_its_last_file_saves_every_file(
             return backend
 
         monkeypatch.setattr(batch_mod, "get_executor", get_executor)
-    second = tmp_path / "second.csv"
-    shutil.copy(small_map_csv, second)
-    out = tmp_path / "b.nc"
-    res = cli("batch", small_map_csv, second, "--sections", "0,0.01", "--g0", "0",
-              "--workers", "2", "-o", out)
+    _batch_of_two_is_saved_whole(cli, tmp_path, small_map_csv, code, word, workers=2)
     assert calls, "the fault was not injected"
-    assert res.exit_code == code
-    assert stderr_of(res).splitlines()[-1] == (
-        f"roughcontact: error: {word} after 2 of 2 files; all of them are in {out}")
-    with xr.open_dataset(out, engine="h5netcdf") as ds:
-        assert ds.sizes["file"] == 2 and ds.sizes["section"] == 2
-        assert set(ds.file_status.values) == {"ok"}
 
 
 @pytest.mark.parametrize("exc_type, code, word", _exit_cases())
