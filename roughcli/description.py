@@ -38,7 +38,7 @@ import math
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any
 
-from roughcli.errors import ParameterError
+from roughcli.errors import ParameterError, SectionError
 
 __all__ = ["param", "Param", "Body", "RoughBody", "CounterBody", "BodyPair", "Loading", "Solver",
            "SurfacePreparation", "Sections", "Stress", "Output", "Flow", "RunDescription", "SCHEMA",
@@ -408,6 +408,11 @@ class Sections:
     every: int | None = param(None, "rows", "Solve every K-th row (in rows; default: off).")
     all: bool = param(False, "", "Solve every row (default: the config's sections, else 5 evenly "
                       "spaced rows).", flag="--all-sections")
+
+    def __post_init__(self):
+        # before anything is read or an existing output is refused: no map makes it valid
+        if self.every is not None and (isinstance(self.every, bool) or self.every < 1):
+            raise SectionError(f"--every must be a positive number of rows, got {self.every}")
 
 
 @dataclass(frozen=True)

@@ -143,6 +143,11 @@ def b_nan_areal_csv(tmp):
             "--missing", "error"]
 
 
+def b_every_zero_over_an_existing_output(tmp):
+    (tmp / "old.nc").write_bytes(b"kept")  # the refusal of --every 0 comes first
+    return ["solve", _csv(tmp, "m.csv"), "--every", "0", "-o", str(tmp / "old.nc")]
+
+
 def b_nan_row_csv(tmp):
     z = small_heights_um()
     z[2, :] = np.nan  # the whole chosen row
@@ -340,6 +345,9 @@ CASES = {
                               r"section y = 0\.02 mm \(row 2\) has 2 invalid points \(longest "
                               r"run 1\) \(--missing error\): use --missing interpolate to fill "
                               r"the map's invalid points, or crop the map$"),
+    "--every 0 before the existing output": (b_every_zero_over_an_existing_output,
+                                             r"--every must be a positive number of rows, "
+                                             r"got 0"),
     "chosen section all nan": (b_nan_row_csv, r"section y = 0\.02 mm \(row 2\) has no valid "
                                r"point: use --missing interpolate or --missing drop, or "
                                r"choose other sections"),
