@@ -41,7 +41,7 @@ dissection with dense fronts (:mod:`roughcli.lubrication.nested`): the three pro
 differ only on the grid's edge rows and columns (wrap faces, inlet/outlet conditions,
 pins), so the interior is factorised once and each problem adds only the dense Cholesky
 of its frame's Schur complement (2 (nx + ny) unknowns) and two triangular sweeps.
-``method="amg"`` is conjugate gradients to rtol 1e-10 (the balance check below needs it
+``method="amg"`` is conjugate gradients to rtol 1e-11 (the balance check below needs it
 where the flow is small, near percolation) preconditioned by one V-cycle of pyamg's
 classical Ruge-Stueben multigrid (strength threshold 0.1, one forward Gauss-Seidel sweep
 before and one backward after, so the cycle is symmetric; after a symmetric Jacobi
@@ -65,9 +65,10 @@ SuperLU, its minimum-degree / COLAMD orderings         152.9        on 350 x 350
 cholespy 2.2 (CHOLMOD, its bundled reference BLAS)     8.5 x 3      one factorisation
 =====================================================  ===========  =================
 
-The direct method's values equal AMG-CG's to 5e-9 (the CG tolerance) at 1, 20 and 200
-MPa (``bench_flow.py --amg --no-sweep --pressure P``); the balance check passes to
-round-off. SuperLU on a nested-dissection order is
+The direct method's values equal AMG-CG's to 5e-9 (the CG tolerance, then 1e-10) at 1,
+20 and 200 MPa (``bench_flow.py --amg --no-sweep --pressure P``); the balance check passes
+to round-off. With rtol 1e-11 (now) they agree to 6e-11 at 20 MPa, for 14.7-15.3 s of
+AMG CPU against 12.5-13.7 s with 1e-10 (two interleaved runs each, load 1.2-1.4). SuperLU on a nested-dissection order is
 three times the factorisations (the three matrices differ) and its LU fills twice a
 Cholesky; with SuperLU's own orderings the fill exploded (earlier measurement, the first
 350 x 350 cells). cholespy (PyPI wheel, CHOLMOD) was timed once from a scratch install,
@@ -122,7 +123,7 @@ FLOW_SOLVER = {
     "direct": "direct: sparse Cholesky by geometric nested dissection with dense fronts "
               "(roughcli.lubrication.nested), the interior of the grid factorised once for "
               "phi_x, phi_y and phi_s",
-    "amg": "amg: conjugate gradients (rtol 1e-10) preconditioned by a pyamg Ruge-Stueben "
+    "amg": "amg: conjugate gradients (rtol 1e-11) preconditioned by a pyamg Ruge-Stueben "
            "V-cycle, three solves",
 }
 FLOW_METHODS = ("direct", "amg")
@@ -141,8 +142,11 @@ FLOW_DIRECT_MEMORY_FACTOR = 1.1
 FLOW_AMG_BYTES_PER_NODE = 1250.0
 #: Largest relative mismatch of the flows through inlet and outlet (or every cut).
 BALANCE_RTOL = 1e-6
-_CG_RTOL = 1e-10  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
-# sweep map of tests/test_description.py; 1.1e-7 with 1e-10), 1e-7 2e-5 on the liner
+_CG_RTOL = 1e-11  # 1e-9 left 2e-6 between inlet and outlet near percolation (a 24^2
+# sweep map of tests/test_description.py; 1.1e-7 with 1e-10), 1e-7 2e-5 on the liner;
+# 1e-10 left 1.2e-6 on the 72^2 islands at 48 % contact of tests/test_nested.py on one
+# machine (deterministic there, not on another: round-off of the BLAS kernels); 1e-11
+# costs 10-20 % more AMG CPU on the liner (bench_flow.py --amg --no-sweep)
 _AMG_THETA = 0.1  # classical strength threshold of the Ruge-Stueben hierarchy
 
 
