@@ -68,7 +68,7 @@ def info_table(d: dict):
     # lengths in mm are shown in mm, um or nm (_len); the JSON and CSV keep mm
     rows = [
         ("shape (rows y x columns x)", f"{ny} x {nx}", ""),
-        ("physical size x, y", f"{_len(sx)} x {_len(sy)}", ""),
+        ("physical size x, y (points x spacing)", f"{_len(sx)} x {_len(sy)}", ""),
         ("spacing dx, dy", f"{_len(dx)}, {_len(dy)}", ""),
         ("units in the file (heights, lengths)", f"{units['heights']}, {units['lengths']}", ""),
         ("invalid points", f"{d['n_invalid']} of {d['n_points']} ({d['invalid_fraction']:.2%})", ""),
