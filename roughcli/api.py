@@ -10,19 +10,23 @@ They take exactly the options of their command, named as on the CLI without the 
 (lengths in mm, moduli in Pa, E' and pressures in MPa, forces per unit length in N/mm); a
 value left out takes the CLI's default (or the ``config`` file's). The options come from
 the run description (:mod:`roughcli.description`), so an option added there is an option
-of the CLI and of these functions alike; :func:`options_of` lists them.
+of the CLI and of these functions alike; :func:`options_of` lists them. A refused value is
+named by its keyword (```modulus1` = -5.0 Pa is not a positive Young's modulus ...``), as
+the CLI names its flag.
 """
 
 from __future__ import annotations
 
 import math
+import re
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from roughcli.config import build_from_options
-from roughcli.description import cli_params
-from roughcli.errors import ParameterError
+from roughcli.description import cli_params, name_given
+from roughcli.errors import ParameterError, RoughContactError
 from roughcli.surface.heightmap import HeightMap
 
 __all__ = ["solve_map", "solve_areal", "sweep_map", "solve_profile", "options_of", "OPTIONS"]
@@ -44,6 +48,24 @@ def options_of(command: str) -> tuple[str, ...]:
 OPTIONS = {p.name: p.dotted for p in cli_params("solve")}
 
 _COMMAND_LINE = "roughcli.{}(...)"
+
+
+@contextmanager
+def _keywords(options: dict):
+    """A refusal of a value given as a keyword names the keyword (`modulus1`), not its
+    config key (body1.modulus) or flag (--modulus1) as the CLI's messages do."""
+    try:
+        yield
+    except RoughContactError as exc:
+        given = {k for k, v in options.items() if v is not None}
+        text = name_given(str(exc), given, lambda p: f"`{p.name}`")
+        if text == str(exc):
+            raise
+        try:
+            renamed = type(exc)(text)
+        except TypeError:  # an error class with another signature: its own words
+            raise exc from None
+        raise renamed from exc
 
 
 def solve_map(source: str | Path | HeightMap, *, config: str | Path | None = None,
@@ -76,8 +98,9 @@ def solve_map(source: str | Path | HeightMap, *, config: str | Path | None = Non
         return solve_areal(source, config=config, **options)
     from roughcli.runs.pipeline import run
 
-    cfg = build_from_options(config, command="solve", **options)
-    return run(source, cfg, command_line=_COMMAND_LINE.format("solve_map")).dataset
+    with _keywords(options):
+        cfg = build_from_options(config, command="solve", **options)
+        return run(source, cfg, command_line=_COMMAND_LINE.format("solve_map")).dataset
 
 
 def solve_areal(source: str | Path | HeightMap, *, config: str | Path | None = None,
@@ -90,9 +113,10 @@ def solve_areal(source: str | Path | HeightMap, *, config: str | Path | None = N
     """
     from roughcli.runs.areal import prepare_areal, run_areal
 
-    cfg = build_from_options(config, command="solve", areal=True, **options)
-    prep = prepare_areal(source, cfg)
-    return run_areal(prep, command_line=_COMMAND_LINE.format("solve_areal")).to_dataset()
+    with _keywords(options):
+        cfg = build_from_options(config, command="solve", areal=True, **options)
+        prep = prepare_areal(source, cfg)
+        return run_areal(prep, command_line=_COMMAND_LINE.format("solve_areal")).to_dataset()
 
 
 def sweep_map(source: str | Path | HeightMap, *, loads=None, approaches=None,
@@ -129,22 +153,24 @@ def sweep_map(source: str | Path | HeightMap, *, loads=None, approaches=None,
     if len(given) != 1:
         raise ParameterError("give exactly one of `loads`, `approaches` and `mean_pressures`")
     (name, values), = given.items()
-    steps = (parse_steps(values, f"--{name.replace('_', '-')}") if isinstance(values, str)
+    steps = (parse_steps(values, f"`{name}`") if isinstance(values, str)
              else [float(v) for v in np.atleast_1d(np.asarray(values, dtype=float))])
     loaded = name != "approaches"
-    cfg = build_from_options(config, command="sweep", areal=areal, **options)
     line = _COMMAND_LINE.format("sweep_map")
-    if areal:
-        from roughcli.runs.areal_sweep import check_areal_steps, run_areal_sweep
+    with _keywords(options):
+        cfg = build_from_options(config, command="sweep", areal=areal, **options)
+        if areal:
+            from roughcli.runs.areal_sweep import check_areal_steps, run_areal_sweep
 
-        control, steps = check_areal_steps(steps if loaded else None, None if loaded else steps)
-        kwargs = {"mean_pressures": steps} if control == "load" else {"approaches": steps}
-        return run_areal_sweep(source, cfg, command_line=line, **kwargs)
-    from roughcli.runs.sweep import check_steps, run_sweep
+            control, steps = check_areal_steps(steps if loaded else None,
+                                               None if loaded else steps)
+            kwargs = {"mean_pressures": steps} if control == "load" else {"approaches": steps}
+            return run_areal_sweep(source, cfg, command_line=line, **kwargs)
+        from roughcli.runs.sweep import check_steps, run_sweep
 
-    control, steps = check_steps(steps if loaded else None, None if loaded else steps)
-    kwargs = {"loads": steps} if control == "load" else {"approaches": steps}
-    return run_sweep(source, cfg, command_line=line, **kwargs)
+        control, steps = check_steps(steps if loaded else None, None if loaded else steps)
+        kwargs = {"loads": steps} if control == "load" else {"approaches": steps}
+        return run_sweep(source, cfg, command_line=line, **kwargs)
 
 
 def solve_profile(x, z, *, load: float | None = None, g0: float | None = None,
@@ -202,7 +228,19 @@ def solve_profile(x, z, *, load: float | None = None, g0: float | None = None,
     if options.get("contact_modulus") is None:
         options.update(modulus1=modulus,
                        modulus2=modulus if counter_modulus is None else counter_modulus)
-    return solve_map(hm, load=load, g0=g0, radius1=radius, poisson1=poisson,
-                     radius2=counter_radius,
-                     poisson2=poisson if counter_poisson is None else counter_poisson,
-                     solver=solver, level=level, **options)
+    # a refusal names this function's keywords (`modulus`), not solve_map's (`modulus1`)
+    own = {"radius1": "radius", "poisson1": "poisson", "modulus1": "modulus",
+           "radius2": "counter_radius",
+           "poisson2": "poisson" if counter_poisson is None else "counter_poisson",
+           "modulus2": "modulus" if counter_modulus is None else "counter_modulus"}
+    try:
+        return solve_map(hm, load=load, g0=g0, radius1=radius, poisson1=poisson,
+                         radius2=counter_radius,
+                         poisson2=poisson if counter_poisson is None else counter_poisson,
+                         solver=solver, level=level, **options)
+    except ParameterError as exc:
+        text = re.sub(r"`(radius|poisson|modulus)([12])`",
+                      lambda m: f"`{own[m.group(1) + m.group(2)]}`", str(exc))
+        if text == str(exc):
+            raise
+        raise ParameterError(text) from exc

@@ -35,6 +35,7 @@ as ``cfg.input.detrend``.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import Any
 
@@ -621,6 +622,23 @@ def _params() -> tuple:
 
 #: every option of the description, in table order
 PARAMS = _params()
+
+
+def name_given(message: str, given, label) -> str:
+    """``message`` in the words of the caller: the TOML key (``body1.modulus``) of each
+    option in ``given`` (its :attr:`Param.name`) and the flag (``--modulus1``) of every
+    option replaced by ``label(param)``, the CLI's flag or the API's keyword, so that a
+    refusal names what the user typed. An option already named by its label is left
+    alone."""
+    for p in PARAMS:
+        said = label(p)
+        if said in message:
+            continue
+        if p.name in given:
+            message = re.sub(rf"(?<![\w.-]){re.escape(p.dotted)}(?![\w])", said, message)
+        if said != p.flag:
+            message = re.sub(rf"(?<![\w-]){re.escape(p.flag)}(?![\w-])", said, message)
+    return message
 
 
 def cli_params(command: str) -> list[Param]:

@@ -16,7 +16,7 @@ from conftest import CONFIGS, REPO
 from conftest import SAMPLE_DATA as SAMPLE
 
 import roughcli
-from roughcli.errors import ParameterError
+from roughcli.errors import ParameterError, RoughContactError
 
 #: SPEC Sec. 7, reproduced column at N = 64: force [N/mm], max pressure [MPa].
 SPEC_N64 = (856.7, 2939.0)
@@ -51,6 +51,34 @@ def test_solve_profile_reproduces_table2_at_64():
     assert ds.max_pressure.item() == pytest.approx(SPEC_N64[1], rel=5e-3)
     assert ds.attrs["solver"] == "fast"
     assert ds.attrs["input_sha256"] == "n/a (in-memory height map)"
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: roughcli.solve_map(SAMPLE / "liner.h5", sections="0.1", modulus1=-5.0),
+     "`modulus1` = -5.0 Pa is not a positive Young's modulus (give it in Pa, e.g. 210e9 "
+     "for steel)"),
+    (lambda: roughcli.solve_map(SAMPLE / "liner.h5", sections="0.1", lambda_c=-1.0),
+     "`lambda_c` = -1.0 mm must be a positive length"),
+    (lambda: roughcli.solve_map(SAMPLE / "liner.h5", sections="0.1,5"),
+     "`sections`: section y = 5 mm is outside the map: valid positions are 0 to 0.8 mm"),
+    (lambda: roughcli.sweep_map(SAMPLE / "liner.h5", sections="0.1", loads="1:x"),
+     "`loads` '1:x': a range is START:STOP:logN or linN"),
+    (lambda: roughcli.sweep_map(SAMPLE / "liner.h5", sections="0.1", loads=[1, 2],
+                                poisson1=0.7),
+     "`poisson1` = 0.7 is outside (-1, 0.5): give Poisson's ratio, e.g. 0.3 for steel"),
+    (lambda: roughcli.solve_profile(np.linspace(0, 1, 8), np.zeros(8), load=1.0,
+                                    modulus=-5.0),
+     "`modulus` = -5.0 Pa is not a positive Young's modulus (give it in Pa, e.g. 210e9 "
+     "for steel)"),
+    (lambda: roughcli.solve_profile(np.linspace(0, 1, 8), np.zeros(8), load=1.0,
+                                    counter_radius=-1.0),
+     "`counter_radius` = -1.0 mm must be positive (inf for a flat body)"),
+])
+def test_a_refusal_names_the_keyword_given(call, message):
+    # the API's keywords, not the config keys (body1.modulus) or the CLI's flags
+    with pytest.raises(RoughContactError) as info:
+        call()
+    assert str(info.value) == message
 
 
 def test_solve_profile_refuses_bad_arguments():

@@ -145,7 +145,8 @@ def test_the_api_refuses_what_the_command_does_not_take():
         roughcli.sweep_map(_profile_map(), loads=[1.0], stress=True)
     with pytest.raises(ParameterError, match=r"unknown option\(s\) 'modulus' of solve"):
         roughcli.solve_map(_profile_map(), modulus=1.0)
-    with pytest.raises(ParameterError, match=r"--radius-y1/--radius-y2 are the y-z radii"):
+    # the API's messages name its keywords (the CLI's: --radius-y1/--radius-y2)
+    with pytest.raises(ParameterError, match=r"`radius_y1`/`radius_y2` are the y-z radii"):
         roughcli.solve_map(_profile_map(), radius_y1=3.0)
 
 

@@ -20,7 +20,7 @@ import re
 
 import typer
 
-from roughcli.description import PARAMS
+from roughcli.description import PARAMS, name_given
 
 __all__ = ["USAGE_ERROR", "usage_message", "flag_names", "build_run", "cli_words"]
 
@@ -99,11 +99,7 @@ def flag_names(message: str, given) -> str:
     ``given``: the names (:attr:`roughcli.description.Param.name`) of the run options the
     command line set. A message that already names the flag is left as it is.
     """
-    for p in PARAMS:
-        if p.name not in given or p.flag in message:
-            continue
-        message = re.sub(rf"(?<![\w.-]){re.escape(p.dotted)}(?![\w])", p.flag, message)
-    return message
+    return name_given(message, given, lambda p: p.flag)
 
 
 def build_run(config, *, command: str, areal: bool, run):
