@@ -122,10 +122,13 @@ def test_implausible_pixel_and_height_warn(tmp_path):
     p.write_text("# Width: 3 um\n# Height: 2 um\n# Value units: mm\n1 2 3\n4 5 60\n")
     with pytest.warns(ImplausibleMetadataWarning, match=r"height range 59 mm \(unit mm from line 3"):
         read_heightmap(p)
-    p.write_text("# Width: 3 um\n# Height: 2 um\n# Value units: um\n1 2 3\n4 5 60\n")
+    p.write_text("# Width: 3 um\n# Height: 2 um\n# Value units: um\n1 2 3\n4 5 6\n")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        read_heightmap(p)  # plausible: no warning
+        read_heightmap(p)  # plausible (RMS slope 1): no warning
+    p.write_text("# Width: 3 um\n# Height: 2 um\n# Value units: um\n1 2 3\n4 5 60\n")
+    with pytest.warns(ImplausibleMetadataWarning, match=r"RMS slope 27.5 along x \(heights in um"):
+        read_heightmap(p)  # 55 um over one 1 um pixel
 
 
 def test_cli_warning_is_one_line(tmp_path, runner):

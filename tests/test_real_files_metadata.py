@@ -108,6 +108,51 @@ def test_implausible_height_range_stops_a_solve(tmp_path):
     assert "height range 20 mm (unit m from --height-unit)" in r.output
 
 
+def test_heights_below_any_resolution_stop_a_solve(tmp_path):
+    # heights in m labelled nm: a 2 nm range of 4e-18 mm ... the ~um surface read as ~1e-12 mm
+    p = _csv(tmp_path, "# dx = 1 um\n# height_unit = nm\n",
+             "1e-9 2e-9 0 1e-9\n2e-9 1e-9 0 3e-9\n")
+    out = tmp_path / "r.nc"
+    r = _solve(p, "-o", out)
+    assert r.exit_code == 2
+    assert r.output.strip() == (
+        "roughcontact: error: 'm.csv': height range 3e-15 mm (unit nm from header "
+        "'# height_unit = nm') is implausible for a profilometer (below 1e-08 mm, under any "
+        "instrument's resolution): check the height unit; --height-unit nm confirms it")
+    assert not out.exists()
+    r = _solve(p, "-o", out, "--height-unit", "nm")  # confirmed: a warning
+    assert r.exit_code == 0, r.output
+    assert "height range 3e-15 mm (unit nm from --height-unit)" in r.output
+    flat = _csv(tmp_path, "# dx = 1 um\n# height_unit = nm\n", "0 0 0 0\n0 0 0 0\n")
+    r = runner.invoke(app, ["solve", str(flat), "--g0", "-1e-6", "-q", "-o",
+                            str(tmp_path / "flat.nc")])  # an exactly flat map is no slip
+    assert r.exit_code == 0 and "implausible" not in r.output, r.output
+
+
+def test_implausible_slope_stops_a_solve(tmp_path):
+    # heights in um labelled mm: steps of 1 and 3 mm over 1 um pixels, RMS slope
+    # sqrt((3 x 1 + 2 x (2 x 1 + 9)) / 9) / 0.001 = 1667
+    p = _csv(tmp_path, "# dx = 1 um\n# height_unit = mm\n")
+    out = tmp_path / "r.nc"
+    r = _solve(p, "-o", out)
+    assert r.exit_code == 2
+    assert r.output.strip() == (
+        "roughcontact: error: 'm.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 "
+        "mm) is implausible for a profilometer (over 3, 72 degrees): check the height unit "
+        "and the pixel size; --height-unit mm confirms them")
+    assert not out.exists()
+    (tmp_path / "um").mkdir()
+    right = _csv(tmp_path / "um", "# dx = 1 um\n# height_unit = um\n")  # slope 1.67: no word
+    r = _solve(right, "-o", out)
+    assert r.exit_code == 0, r.output
+    assert "implausible" not in r.output
+    r = _solve(p, "-o", tmp_path / "r2.nc", "--height-unit", "mm")  # confirmed: a warning
+    assert r.exit_code == 0, r.output
+    assert ("roughcontact: warning: 'm.csv': RMS slope 1.67e+03 along x (heights in mm, "
+            "dx = 0.001 mm) is implausible for a profilometer (over 3, 72 degrees): check "
+            "the values you gave") in r.output
+
+
 def test_info_still_reads_implausible_files_with_a_warning(tmp_path):
     p = _csv(tmp_path, "# dx = 2 mm\n# height_unit = um\n")
     with pytest.warns(ImplausibleMetadataWarning, match=r"dx = 2 mm \(from header"):

@@ -18,12 +18,23 @@ from roughcli.surface.heightmap import parse_unit, unit_to_mm
 __all__ = ["ReadOptions", "resolve_spacing", "resolve_height_unit", "resolve_length_unit",
            "ImplausibleMetadataWarning", "check_plausible", "implausible_findings",
            "MissingMetadataError", "resolve_together", "PLAUSIBLE_PIXEL_MM",
-           "PLAUSIBLE_HEIGHT_RANGE_MM"]
+           "PLAUSIBLE_HEIGHT_RANGE_MM", "PLAUSIBLE_MIN_HEIGHT_RANGE_MM",
+           "PLAUSIBLE_RMS_SLOPE"]
 
 #: Pixel sizes a profilometer, interferometer or AFM produces [mm]: 1 nm to 1 mm.
 PLAUSIBLE_PIXEL_MM = (1e-6, 1.0)
 #: Largest height range (max - min) a roughness measurement spans [mm].
 PLAUSIBLE_HEIGHT_RANGE_MM = 10.0
+#: Smallest non-zero height range [mm]: 10 pm, below the vertical resolution of every
+#: profilometer and interferometer (a super-polished mirror spans ~1 nm); heights in m
+#: read as nm or um land far below it. An exactly flat map (range 0) is not refused.
+PLAUSIBLE_MIN_HEIGHT_RANGE_MM = 1e-8
+#: Largest RMS slope along x [1]: 3 is 72 degrees, beyond what optical instruments
+#: accept (numerical aperture) and far beyond a stylus tip; heights in um read as mm
+#: (x 1000) or a pixel size 1000 x too small land above it. Measured engineering
+#: surfaces lie below ~0.5 (the liner sample: 0.15).
+PLAUSIBLE_RMS_SLOPE = 3.0
+_SLOPE_ROWS = 64  # rows sampled for the RMS slope (a plausibility check, not a result)
 
 
 class ImplausibleMetadataWarning(UserWarning):
@@ -61,7 +72,9 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
     """What is implausible in ``hm``'s metadata: [(message, confirmed by a flag)].
 
     Pixel size: outside ``PLAUSIBLE_PIXEL_MM`` (1 nm to 1 mm); height range (max - min of
-    the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm). Each message names the
+    the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm) or, not zero, below
+    ``PLAUSIBLE_MIN_HEIGHT_RANGE_MM`` (10 pm); RMS slope along x (forward differences on
+    up to 64 evenly spaced rows) above ``PLAUSIBLE_RMS_SLOPE`` (3). Each message names the
     value, where it came from (the file's metadata, or the flag that gave or confirmed
     it) and the flag that confirms or replaces it. A value given by the user's own flag
     (``--pixel-size``, ``--height-unit``) is "confirmed": it warns, never refuses.
@@ -101,7 +114,40 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
             found.append((f"{name!r}: height range {span:.6g} mm (unit {unit} from {where}) "
                           f"is implausible for a profilometer (over "
                           f"{PLAUSIBLE_HEIGHT_RANGE_MM:g} mm): {advice}", flagged))
+        elif 0 < span < PLAUSIBLE_MIN_HEIGHT_RANGE_MM:
+            unit = meta.get("height_unit", "?")
+            flagged = options.height_unit is not None
+            where = "--height-unit" if flagged else prov.get("height_unit", f"the {fmt} metadata")
+            advice = ("check the unit you gave" if flagged else
+                      f"check the height unit; --height-unit {unit} confirms it")
+            found.append((f"{name!r}: height range {span:.6g} mm (unit {unit} from {where}) "
+                          f"is implausible for a profilometer (below "
+                          f"{PLAUSIBLE_MIN_HEIGHT_RANGE_MM:g} mm, under any instrument's "
+                          f"resolution): {advice}", flagged))
+        elif lo <= hm.dx <= hi:  # a slope from an implausible dx says nothing more
+            slope = _rms_slope_x(z, hm.dx)
+            if slope > PLAUSIBLE_RMS_SLOPE:
+                unit = meta.get("height_unit", "?")
+                flagged = options.height_unit is not None or options.pixel_size is not None
+                advice = ("check the values you gave" if flagged else
+                          f"check the height unit and the pixel size; --height-unit {unit} "
+                          f"confirms them")
+                found.append((f"{name!r}: RMS slope {slope:.3g} along x (heights in {unit}, "
+                              f"dx = {hm.dx:.6g} mm) is implausible for a profilometer (over "
+                              f"{PLAUSIBLE_RMS_SLOPE:g}, 72 degrees): {advice}", flagged))
     return found
+
+
+def _rms_slope_x(z: np.ndarray, dx: float) -> float:
+    """RMS of the forward differences along x / dx on up to ``_SLOPE_ROWS`` evenly spaced
+    rows (NaN where no two neighbours are valid)."""
+    if z.ndim != 2 or z.shape[1] < 2:
+        return math.nan
+    rows = np.unique(np.linspace(0, z.shape[0] - 1, min(_SLOPE_ROWS, z.shape[0])).astype(int))
+    d = np.diff(z[rows], axis=1)
+    if np.isnan(d).all():
+        return math.nan
+    return float(np.sqrt(np.nanmean(d * d))) / dx
 
 
 def check_plausible(hm, path, options: ReadOptions | None = None, refuse: bool = False) -> None:
