@@ -109,7 +109,7 @@ def test_implausible_height_range_stops_a_solve(tmp_path):
 
 
 def test_heights_below_any_resolution_stop_a_solve(tmp_path):
-    # heights in m labelled nm: a 2 nm range of 4e-18 mm ... the ~um surface read as ~1e-12 mm
+    # heights in m labelled nm: a 3 nm range written in m (3e-9) read as 3e-9 nm = 3e-15 mm
     p = _csv(tmp_path, "# dx = 1 um\n# height_unit = nm\n",
              "1e-9 2e-9 0 1e-9\n2e-9 1e-9 0 3e-9\n")
     out = tmp_path / "r.nc"
