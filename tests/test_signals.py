@@ -414,3 +414,69 @@ def test_ctrl_c_during_batch_dask_local(tmp_path):
     assert out.exists() == ("--resume" in lines[0])
     assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".part")]
     assert not leftover, f"processes of the run still alive after it exited:\n{leftover}"
+
+
+_DEAD_MID_SEND = """
+import os, signal, time
+from roughcli.runs.executors import ForkedPool
+
+def echo(blob):  # a big task in, a bigger result out: both pipes always busy
+    return blob * 8
+
+pool = ForkedPool(2)
+results = pool.imap(echo, [b"x" * 4_000_000] * 200)
+next(results)
+time.sleep(0.3)  # the workers are sending 32 MB results, the feeder writing 4 MB tasks
+for proc in list(pool.executor._processes.values()):
+    os.kill(proc.pid, signal.SIGKILL)  # dead mid-send, as a signal to the group leaves them
+pool.abort()
+print("aborted", flush=True)
+"""
+
+
+def test_abort_frees_a_pool_whose_workers_died_mid_send():
+    # Before end_workers, the executor's thread waited for the rest of a half-sent result
+    # for ever (this process held the pipe's write end) and abort() with it: 3 of 3 hung.
+    run = subprocess.run([sys.executable, "-c", _DEAD_MID_SEND], capture_output=True,
+                         text=True, timeout=60, env=_env())
+    assert (run.returncode, run.stdout, run.stderr) == (0, "aborted\n", "")
+
+
+@pytest.mark.parametrize("sig", [pytest.param(signal.SIGTERM, id="SIGTERM"),
+                                 pytest.param(signal.SIGINT, id="SIGINT")])
+def test_a_signal_during_the_stresses_ends_the_run(sig, tmp_path):
+    """--stress --fields sends ~180 kB tasks and tens of MB of results through the pool
+    after the sections: a signal to the group then hung the run (the reviewer's 5 of 8
+    Ctrl-C, 2 of 2 SIGTERM) on a half-sent result or on the call queue's feeder at exit."""
+    out = tmp_path / "s.nc"
+    cmd = _command() + ["solve", str(LINER), "--all-sections", "--stress", "--fields",
+                        "--workers", "2", "-o", str(out)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, env=_env())
+    reader = _StderrReader(proc)
+    timed_out = False
+    try:
+        deadline = time.monotonic() + MAX_WAIT
+        while sum(ln.strip() == _MARKER for ln in reader.lines) < 702:  # the sections done
+            assert proc.poll() is None and time.monotonic() < deadline, reader.text()
+            time.sleep(0.01)
+        # into the stresses (~8 s here; the old hang needed their pipes full: 0 of 1 right
+        # after the sections, 2 of 2 at 2-3 s after them); no event to wait for inside them
+        time.sleep(1.5)
+        assert proc.poll() is None, reader.text()
+        os.killpg(proc.pid, sig)
+        try:
+            proc.wait(timeout=STOP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+    finally:
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    err = reader.text()
+    assert not timed_out, f"the run did not stop within {STOP_TIMEOUT} s of the signal"
+    word = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}[sig]
+    assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    assert err.strip() == (f"roughcontact: error: {word} after 702 of 702 sections; no "
+                           f"output written"), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

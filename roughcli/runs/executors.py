@@ -14,6 +14,7 @@ import contextlib
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 from roughcli.errors import MissingDependencyError, ParameterError
@@ -115,6 +116,53 @@ class InlineExecutor:
         pass
 
 
+def end_workers(executor, *, wait: float = 5.0) -> None:
+    """End the workers of a ``ProcessPoolExecutor`` now and free its thread (an interrupt).
+
+    A worker ended while it sent a result (a task of 32 sections with ``--fields
+    --stress`` is tens of MB) leaves part of a message in the result pipe, and the
+    executor's thread waits in ``recv`` for the rest for ever: this process holds the
+    pipe's write end too, so the read never sees EOF (a Ctrl-C hung ``solve
+    --all-sections --stress --fields`` in 5 of 8 tries; the pool's shutdown then waited
+    on that thread). So: SIGTERM to every worker, SIGKILL to any still there after
+    ``wait`` seconds, and once all are gone this process's copy of the write end is
+    closed: the read ends (EOF), the thread marks the pool broken and ends (CPython's
+    ``terminate_broken`` then frees the call queue's feeder, gh-94777), and the exit does
+    not wait for that feeder (below). No-op on a pool already shut down.
+    """
+    from multiprocessing.connection import wait as wait_ready
+
+    procs = list((getattr(executor, "_processes", None) or {}).values())
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError):
+            proc.terminate()
+    for signal_next in (True, False):
+        pending = {proc.sentinel: proc for proc in procs if proc.exitcode is None}
+        deadline = time.monotonic() + wait
+        while pending and time.monotonic() < deadline:
+            # sentinels, not join(): the executor's own thread may reap the same children
+            for ready in wait_ready(list(pending), timeout=deadline - time.monotonic()):
+                pending.pop(ready, None)
+        if not pending or not signal_next:
+            break
+        for proc in pending.values():
+            with contextlib.suppress(OSError, ValueError):
+                proc.kill()
+    writer = getattr(getattr(executor, "_result_queue", None), "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()
+    # The call queue's feeder thread may be blocked writing a task (the stresses' pressures:
+    # ~180 kB a task) into a full pipe that no worker reads any more; this process's exit
+    # joined it for ever (a SIGTERM during the stresses). Its tasks are void now: the exit
+    # does not wait for it. (Its read end is CPython's to close, in terminate_broken: closed
+    # here too, the two closes raced, "Bad file descriptor".)
+    calls = getattr(executor, "_call_queue", None)
+    if calls is not None:
+        with contextlib.suppress(Exception):
+            calls.cancel_join_thread()
+
+
 class PoolExecutor:
     """The local process pool (spawn, like the pipeline's section pool)."""
 
@@ -140,10 +188,7 @@ class PoolExecutor:
 
     def abort(self):
         """End the workers now (interrupt): running tasks are not waited for."""
-        # (None once the pool was shut down: nothing left to end)
-        for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
-            with contextlib.suppress(OSError):
-                proc.terminate()
+        end_workers(self.pool)  # (a pool already shut down has none left)
 
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -485,9 +530,7 @@ class ForkedPool:
 
     def abort(self) -> None:
         """End the workers now (an interrupt): running tasks are not waited for."""
-        for proc in list((getattr(self.executor, "_processes", None) or {}).values()):
-            with contextlib.suppress(OSError):
-                proc.terminate()
+        end_workers(self.executor)
         # wait=True: the executor's thread sees the workers gone and ends at once; left
         # running, it raced the interpreter's exit hook for its wake-up pipe (CPython
         # 3.11: "OSError: [Errno 9] Bad file descriptor" printed at exit)
