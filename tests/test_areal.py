@@ -510,3 +510,34 @@ def test_capped_load_control_on_the_benchmark_map_converges():
     assert sol.status == 0, sol.message
     assert sol.force == pytest.approx(100.0 * SIDE**2, rel=1e-9)
     assert sol.pressure.max() == 3000.0 and sol.plastic.any()
+
+
+@pytest.mark.parametrize("exc_type", [KeyboardInterrupt, SystemExit])
+def test_a_signal_while_joining_the_fft_helpers_waits_for_them(exc_type, monkeypatch):
+    """A Ctrl-C (or SIGTERM's exit) raised in the product's join() left a helper thread
+    inside pocketfft, and the exit ended that daemon thread in C++ ("terminate called
+    without an active exception", exit 134: 2 of 12 real Ctrl-C to `solve --areal`, 0 of
+    30 after). The signal is injected at the first join(); the helper must have finished
+    its block before it propagates."""
+    import threading
+    import time
+
+    import scipy.fft
+    from conftest import raise_once
+
+    import roughcli.contact.areal as areal
+
+    finished = []
+
+    def work(chunk):
+        if threading.current_thread() is not threading.main_thread():
+            time.sleep(0.3)  # a helper's block, still running when the signal comes
+            finished.append(len(chunk))
+
+    calls = []
+    monkeypatch.setattr(threading.Thread, "join", raise_once(threading.Thread.join, exc_type,
+                                                              calls))
+    with scipy.fft.set_workers(2), pytest.raises(exc_type):
+        areal._over_blocks(work, list(range(4 * areal.MIN_BLOCKS_PER_THREAD)))
+    assert finished == [2 * areal.MIN_BLOCKS_PER_THREAD]  # the second half, done
+    assert len(calls) >= 2  # interrupted once, then joined

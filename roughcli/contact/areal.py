@@ -146,8 +146,18 @@ def _over_blocks(work, starts: list[int]) -> None:
     try:
         work(chunks[0])
     finally:
+        # A Ctrl-C raised in join() left a helper inside pocketfft; the exit then ended that
+        # daemon thread in C++ code ("terminate called without an active exception", exit
+        # 134, 2 of 12 interrupted areal solves): each helper finishes its block (ms) first.
+        signalled = None
         for t in helpers:
-            t.join()
+            while t.is_alive():
+                try:
+                    t.join()
+                except BaseException as exc:  # noqa: BLE001 -- re-raised once all are joined
+                    signalled = signalled or exc
+        if signalled is not None:
+            raise signalled
     if errors:
         raise errors[0]
 
