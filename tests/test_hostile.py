@@ -829,3 +829,37 @@ def test_huge_declared_map_fits_its_form_on_a_row_sample(tmp_path, monkeypatch):
     c, sx, sy = np.linalg.lstsq(a, z.ravel(), rcond=None)[0]
     assert float(ds.attrs["levelling_slope_x"]) == pytest.approx(sx, rel=1e-9)
     assert float(ds.attrs["levelling_slope_y"]) == pytest.approx(sy, rel=1e-9)
+
+
+def test_stress_fields_count_in_the_memory_budget(tmp_path):
+    """--stress --fields keeps 4 stress fields x 100 depths per section point until the
+    write: 702 liner sections peaked at 3.2 GB under the default 2 GiB budget (reviewer)."""
+    liner = REPO / "sample_data" / "liner.h5"
+    run = roughcontact("solve", liner, "--all-sections", "--stress", "--fields", "-o", "o.nc",
+                       cwd=tmp_path)
+    # 296 MiB fixed + 702 x 702 x (64 + 100 + 64 x 100) B = 3380 MiB
+    assert_one_line_error(run)
+    assert run.lines() == [
+        "roughcontact: error: 'liner.h5': 702 sections of 702 points with stress fields on "
+        "100 depths need about 3.3 GiB of memory, over the memory budget of 2 GiB: choose "
+        "at most 398 sections (--sections, --every), fewer depth points (--stress-points), "
+        "no --fields, or raise --memory-budget (MiB)"]
+    run = roughcontact("solve", liner, "--sections", "0.1", "--memory-budget", "100", "-o",
+                       "o.nc", cwd=tmp_path)
+    assert run.lines() == [
+        "roughcontact: error: 'liner.h5': 1 section of 702 points needs about 296 MiB of "
+        "memory, over the memory budget of 100 MiB: raise --memory-budget to at least 297 "
+        "(MiB)"]
+    assert listing(tmp_path) == []
+
+
+def test_the_stress_fields_estimate_against_the_measured_peak(tmp_path):
+    from roughcli.runs.pipeline import sections_memory
+
+    liner = REPO / "sample_data" / "liner.h5"
+    run = roughcontact("solve", liner, "--every", "5", "--stress", "--fields", "-q", "-o",
+                       "o.nc", cwd=tmp_path)
+    assert run.code == 0, run.err
+    estimate = sections_memory(141, 702, fields=True, stress_points=100)
+    # an upper bound, not far above: measured 770 MiB against 915
+    assert run.maxrss_mb <= estimate <= 1.35 * run.maxrss_mb, (run.maxrss_mb, estimate)

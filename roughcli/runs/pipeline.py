@@ -62,6 +62,14 @@ MEMORY_BASE_MIB = 200.0
 #: keeps a margin of 1.5.
 SECTION_BYTES_PER_POINT = 64.0
 SOLVE_BYTES_PER_POINT = 200.0
+#: ``--fields``: x, height, two gaps, displacement and pressure along the section, held in
+#: the results and again in the stacked dataset (6 x 8 B x 2, rounded up).
+FIELD_BYTES_PER_POINT = 100.0
+#: ``--stress --fields``: four stress components per depth point, float64, in the results
+#: and in the stacked dataset (4 x 8 B x 2). Measured (peak RSS of the CLI, the liner's
+#: 702-point sections, 100 depths): 36 sections 377 MiB, 141 770 MiB, 351 1670 MiB,
+#: 702 3200 MiB: 4.3 MiB, i.e. 64 B per point and depth, per section.
+STRESS_FIELD_BYTES_PER_DEPTH = 64.0
 #: Bytes per point of one block of the form pass (float64 heights, masks, the design
 #: matrix of one QR chunk is bounded separately).
 BLOCK_BYTES_PER_POINT = 24.0
@@ -70,13 +78,26 @@ BLOCK_BYTES_PER_POINT = 24.0
 MAX_PASS_POINTS = 2**32
 
 
-def sections_memory(n_sections: int, nx: int) -> float:
-    """Peak memory of solving ``n_sections`` sections of ``nx`` points [MiB] (estimate)."""
+def section_bytes_per_point(*, fields: bool = False, stress_points: int = 0) -> float:
+    """Bytes held per point of a chosen section until the file is written: the section's
+    own (:data:`SECTION_BYTES_PER_POINT`), with ``--fields`` the arrays along x
+    (:data:`FIELD_BYTES_PER_POINT`) and, with ``--stress`` too, the four stress fields on
+    ``stress_points`` depths (:data:`STRESS_FIELD_BYTES_PER_DEPTH` each)."""
+    return (SECTION_BYTES_PER_POINT + (FIELD_BYTES_PER_POINT if fields else 0.0)
+            + STRESS_FIELD_BYTES_PER_DEPTH * stress_points)
+
+
+def sections_memory(n_sections: int, nx: int, *, fields: bool = False,
+                    stress_points: int = 0) -> float:
+    """Peak memory of solving ``n_sections`` sections of ``nx`` points [MiB] (estimate);
+    ``stress_points``: depth points of the stress fields kept (``--stress --fields``)."""
+    held = section_bytes_per_point(fields=fields, stress_points=stress_points)
     return (MEMORY_BASE_MIB + BLOCK_VALUES * BLOCK_BYTES_PER_POINT / 2**20
-            + (n_sections * SECTION_BYTES_PER_POINT + SOLVE_BYTES_PER_POINT) * nx / 2**20)
+            + (n_sections * held + SOLVE_BYTES_PER_POINT) * nx / 2**20)
 
 
-def check_request(name: str, shape, n_sections: int, budget_mib: float) -> float:
+def check_request(name: str, shape, n_sections: int, budget_mib: float, *,
+                  fields: bool = False, stress_points: int = 0) -> float:
     """Refuse, before reading any height, a request that cannot fit; its estimate [MiB].
 
     Two bounds: the chosen sections are held in memory together
@@ -84,13 +105,30 @@ def check_request(name: str, shape, n_sections: int, budget_mib: float) -> float
     every point of the map (at most :data:`MAX_PASS_POINTS`).
     """
     ny, nx = (int(n) for n in shape)
-    need = sections_memory(n_sections, nx)
+    need = sections_memory(n_sections, nx, fields=fields, stress_points=stress_points)
     if need > budget_mib:
-        fit = int((budget_mib - sections_memory(0, nx)) * 2**20 // (SECTION_BYTES_PER_POINT * nx))
-        raise ParameterError(
-            f"{name!r}: {n_sections} sections of {nx} points need about {_size(need)} of "
-            f"memory, over the memory budget of {_size(budget_mib)}: choose at most "
-            f"{max(fit, 0)} sections (--sections, --every) or raise --memory-budget (MiB)")
+        fixed = sections_memory(0, nx)
+        held = section_bytes_per_point(fields=fields, stress_points=stress_points)
+        fit = int((budget_mib - fixed) * 2**20 // (held * nx)) if budget_mib > fixed else 0
+        what = (f"{name!r}: {n_sections} section{'s' if n_sections != 1 else ''} of {nx} "
+                f"points"
+                + (f" with stress fields on {stress_points} depths" if stress_points else
+                   " with fields" if fields else "")
+                + f" need{'s' if n_sections == 1 else ''} about {_size(need)} of memory, "
+                  f"over the memory budget of "
+                  f"{_size(budget_mib)}: ")
+        if fit < 1:
+            one = sections_memory(1, nx, fields=fields, stress_points=stress_points)
+            raise ParameterError(
+                what + ("" if n_sections == 1 else f"even one section needs about "
+                        f"{_size(one)} (the process and the form pass alone {_size(fixed)}); ")
+                + f"raise --memory-budget to at least {math.ceil(one)} (MiB)")
+        advice = ("choose at most "
+                  f"{fit} sections (--sections, --every)"
+                  + (", fewer depth points (--stress-points), no --fields," if stress_points
+                     else "")
+                  + " or raise --memory-budget (MiB)")
+        raise ParameterError(what + advice)
     check_pass(name, shape)
     return need
 
@@ -191,7 +229,11 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
         raise InputFormatError(f"{path.name!r}: a section needs at least 2 points, got {hm.nx}")
     rows = choose_rows(_section_choice(cfg), hm.ny, hm.dy)
     if sections_memory_check:
-        check_request(path.name, hm.full_shape, rows.size, cfg.solver.memory_budget)
+        fields = bool(cfg.output.fields)
+        check_request(path.name, hm.full_shape, rows.size, cfg.solver.memory_budget,
+                      fields=fields,
+                      stress_points=int(cfg.stress.points) if fields and cfg.stress.enabled
+                      else 0)
     else:  # the caller (the areal mode) checked its own, larger, estimate
         check_pass(path.name, hm.full_shape)
     level = cfg.input.level
