@@ -413,7 +413,7 @@ class Sections:
     def __post_init__(self):
         # before anything is read or an existing output is refused: no map makes it valid
         if self.every is not None and (isinstance(self.every, bool) or self.every < 1):
-            raise SectionError(f"--every must be a positive number of rows, got {self.every}")
+            raise SectionError(f"sections.every = {self.every} must be a positive number of rows")
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,8 @@ import re
 
 import numpy as np
 import pytest
-from conftest import SMALL_DX_MM, small_heights_um, stderr_of, unwrap, write_csv, write_h5
+from conftest import CONFIGS, SMALL_DX_MM, small_heights_um, stderr_of, unwrap, write_csv, write_h5
+from conftest import SAMPLE_DATA as SAMPLE
 
 from roughcli import errors
 from roughcli.config import build_config, load_config_file
@@ -346,8 +347,8 @@ CASES = {
                               r"run 1\) \(--missing error\): use --missing interpolate to fill "
                               r"the map's invalid points, or crop the map$"),
     "--every 0 before the existing output": (b_every_zero_over_an_existing_output,
-                                             r"--every must be a positive number of rows, "
-                                             r"got 0"),
+                                             r"--every = 0 must be a positive number of "
+                                             r"rows$"),
     "chosen section all nan": (b_nan_row_csv, r"section y = 0\.02 mm \(row 2\) has no valid "
                                r"point: use --missing interpolate or --missing drop, or "
                                r"choose other sections"),
@@ -865,3 +866,33 @@ def test_small_dx_constant_is_what_files_say(small_map_h5, small_map_csv):
         assert hm.heights.shape == (8, 48)
         assert hm.metadata["height_unit"] == "um"
         np.testing.assert_allclose(hm.heights, small_heights_um() * 1e-3)
+
+
+@pytest.mark.parametrize("toml, extra, message", [
+    ("positions = [0.9]", [], "sections.positions: section y = 0.9 mm is outside the map: "
+                              "valid positions are 0 to 0.8 mm"),
+    ("positions = [0.9]", ["--areal", "--mean-pressure", "10"],
+     "sections.positions: section y = 0.9 mm is outside the map: valid positions are 0 to "
+     "0.8 mm"),
+    ("positions = [0.9]", ["--sections", "0.95"], "--sections: section y = 0.95 mm is outside "
+                                                  "the map: valid positions are 0 to 0.8 mm"),
+    ("positions = [0.1, 0.1]", [], "sections.positions has duplicates: 0.1 mm fall on a row "
+                                   "already chosen; remove them"),
+    ("every = 0", [], "sections.every = 0 must be a positive number of rows"),
+])
+def test_a_section_choice_from_the_config_is_named_by_its_key(cli, toml, extra, message):
+    # the reviewer's config with positions = [0.9] was refused as "--sections: ..."
+    (cli.folder / "c.toml").write_text(f"[sections]\n{toml}\n")
+    result = cli("solve", SAMPLE / "liner.h5", "--config", "c.toml", *extra, "-o", "r.nc")
+    assert result.exit_code == 2, result.output
+    assert result.output.strip() == f"roughcontact: error: {message}"
+    assert not (cli.folder / "r.nc").exists()
+
+
+def test_a_single_profile_names_the_config_key(cli):
+    result = cli("solve", SAMPLE / "paper-wavy-1024.csv", "--config",
+                 CONFIGS / "paper-liner.toml", "-o", "r.nc")
+    assert result.exit_code == 2, result.output
+    assert result.output.strip() == (
+        "roughcontact: error: the input is a single profile: its only section is y = 0, got "
+        "sections.positions 0,0.2,0.4,0.6,0.8")

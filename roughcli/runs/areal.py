@@ -164,8 +164,7 @@ def _section_choice(cfg: RunConfig) -> SectionChoice | None:
     if not (cfg.sections.positions is not None or cfg.sections.every is not None
             or cfg.sections.all):
         return None
-    return SectionChoice(positions=cfg.sections.positions, every=cfg.sections.every,
-                         all=bool(cfg.sections.all))
+    return SectionChoice.from_config(cfg)
 
 
 def _check_loading(cfg: RunConfig) -> None:

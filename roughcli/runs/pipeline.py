@@ -193,8 +193,7 @@ def _read_options(cfg: RunConfig) -> ReadOptions:
 
 
 def _section_choice(cfg: RunConfig) -> SectionChoice:
-    return SectionChoice(positions=cfg.sections.positions, every=cfg.sections.every,
-                         all=bool(cfg.sections.all))
+    return SectionChoice.from_config(cfg)
 
 
 def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> PreparedRun:

@@ -31,6 +31,19 @@ class SectionChoice:
     positions: tuple[float, ...] | None = None
     every: int | None = None
     all: bool = False
+    # how a refusal names the positions and the stride: the flags, or the config's keys
+    # when the config file chose them (:meth:`from_config`)
+    said: tuple[str, str] = ("--sections", "--every")
+
+    @classmethod
+    def from_config(cls, cfg) -> SectionChoice:
+        """The choice of a run description (``cfg.sections``), named as the user gave it."""
+        sources = getattr(cfg, "sources", {}) or {}
+        said = tuple(key if sources.get(key) == "config" else flag
+                     for key, flag in (("sections.positions", "--sections"),
+                                       ("sections.every", "--every")))
+        return cls(positions=cfg.sections.positions, every=cfg.sections.every,
+                   all=bool(cfg.sections.all), said=said)
 
 
 def parse_positions(text: str) -> tuple[float, ...]:
@@ -95,8 +108,8 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
     if ny == 1:
         if choice.positions is not None and any(abs(p) > 0 for p in choice.positions):
             raise SectionError(
-                f"the input is a single profile: its only section is y = 0, got --sections "
-                f"{','.join(f'{p:g}' for p in choice.positions)}"
+                f"the input is a single profile: its only section is y = 0, got "
+                f"{choice.said[0]} {','.join(f'{p:g}' for p in choice.positions)}"
             )
         return np.array([0])
     if modes == 0:
@@ -105,14 +118,15 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
         return np.arange(ny)
     if choice.every is not None:
         if choice.every < 1:
-            raise SectionError(f"--every must be a positive number of rows, got {choice.every}")
+            raise SectionError(f"{choice.said[1]} must be a positive number of rows, got "
+                               f"{choice.every}")
         return np.arange(0, ny, choice.every)
     y_max = (ny - 1) * dy
     rows = []
     for y in choice.positions:
         if y < -dy / 2 or y > y_max + dy / 2:
             raise SectionError(
-                f"--sections: section y = {y:g} mm is outside the map: valid positions are "
+                f"{choice.said[0]}: section y = {y:g} mm is outside the map: valid positions are "
                 f"0 to {y_max:.6g} mm"
             )
         k = min(max(int(math.floor(y / dy + 0.5)), 0), ny - 1)
@@ -125,7 +139,7 @@ def choose_rows(choice: SectionChoice, ny: int, dy: float) -> np.ndarray:
             seen.add(k)
         shown = ", ".join(dup[:10]) + (f" and {len(dup) - 10} more" if len(dup) > 10 else "")
         raise SectionError(
-            f"--sections has duplicates: {shown} mm fall on a row already chosen; "
+            f"{choice.said[0]} has duplicates: {shown} mm fall on a row already chosen; "
             f"remove them"
         )
     return np.asarray(rows, dtype=int)
