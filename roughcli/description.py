@@ -150,8 +150,9 @@ class Body:
             raise ParameterError(f"{body}.modulus = {e!r} Pa is not a positive Young's modulus "
                                  f"(give it in Pa, e.g. 210e9 for steel)")
         nu = self.poisson
-        if not (-1.0 < nu < 0.5):
-            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5): give Poisson's ratio, e.g. 0.3 for steel")
+        if not (-1.0 < nu <= 0.5):  # 0.5: incompressible (elastomers); E' stays finite
+            raise ParameterError(f"{body}.poisson = {nu!r} is outside (-1, 0.5]: give Poisson's "
+                                 f"ratio, e.g. 0.3 for steel, 0.5 for rubber")
         r = self.radius
         if math.isnan(r) or r <= 0:
             raise ParameterError(f"{body}.radius = {r!r} mm must be positive (inf for a flat body)")

@@ -65,7 +65,8 @@ def test_solve_profile_reproduces_table2_at_64():
      "`loads` '1:x': a range is START:STOP:logN or linN"),
     (lambda: roughcli.sweep_map(SAMPLE / "liner.h5", sections="0.1", loads=[1, 2],
                                 poisson1=0.7),
-     "`poisson1` = 0.7 is outside (-1, 0.5): give Poisson's ratio, e.g. 0.3 for steel"),
+     "`poisson1` = 0.7 is outside (-1, 0.5]: give Poisson's ratio, e.g. 0.3 for steel, 0.5 "
+     "for rubber"),
     (lambda: roughcli.solve_profile(np.linspace(0, 1, 8), np.zeros(8), load=1.0,
                                     modulus=-5.0),
      "`modulus` = -5.0 Pa is not a positive Young's modulus (give it in Pa, e.g. 210e9 "

@@ -190,8 +190,8 @@ def b_modulus2_negative(tmp):
     return ["solve", _csv(tmp), "--modulus2", "-210e9", "--sections", "0"]
 
 
-def b_poisson_half(tmp):
-    return ["solve", _csv(tmp), "--poisson1", "0.5", "--sections", "0"]
+def b_poisson_above_half(tmp):
+    return ["solve", _csv(tmp), "--poisson1", "0.6", "--sections", "0"]
 
 
 def b_poisson_minus_one(tmp):
@@ -365,9 +365,10 @@ CASES = {
                r"\(give it in Pa, e\.g\. 210e9 for steel\)"),
     "E2 < 0": (b_modulus2_negative, r"--modulus2 = -210000000000\.0 Pa is not a positive "
                r"Young's modulus \(give it in Pa, e\.g\. 210e9 for steel\)"),
-    "nu = 0.5": (b_poisson_half, r"--poisson1 = 0\.5 is outside \(-1, 0\.5\): give Poisson.s ratio, e\.g\. 0\.3 for steel"),
-    "nu = -1": (b_poisson_minus_one, r"--poisson2 = -1\.0 is outside \(-1, 0\.5\).*"),
-    "nu = 0.7": (b_poisson_big, r"--poisson1 = 0\.7 is outside \(-1, 0\.5\).*"),
+    "nu = 0.6": (b_poisson_above_half, r"--poisson1 = 0\.6 is outside \(-1, 0\.5\]: give "
+                                       r"Poisson.s ratio, e\.g\. 0\.3 for steel, 0\.5 for rubber"),
+    "nu = -1": (b_poisson_minus_one, r"--poisson2 = -1\.0 is outside \(-1, 0\.5\].*"),
+    "nu = 0.7": (b_poisson_big, r"--poisson1 = 0\.7 is outside \(-1, 0\.5\].*"),
     "R = 0": (b_radius_zero, r"--radius1 = 0\.0 mm must be positive \(inf for a flat body\)"),
     "R < 0": (b_radius_negative, r"--radius2 = -20\.0 mm must be positive \(inf for a flat "
               r"body\)"),
@@ -714,7 +715,8 @@ def test_hdf5_coordinate_errors(tmp_path):
          r"give either --contact-modulus \(E' in MPa\) or --modulus1 \(Pa\), not both"),
         (dict(bodies__contact_modulus=-1.0), ParameterError,
          r"--contact-modulus = -1\.0 MPa must be a finite positive modulus"),
-        (dict(body1__poisson=0.5), ParameterError, r"body1\.poisson = 0\.5 is outside"),
+        (dict(body1__poisson=0.5000001), ParameterError, r"body1\.poisson = 0\.5000001 is "
+                                                         r"outside \(-1, 0\.5\]"),
         (dict(body2__poisson=-1.0), ParameterError, r"body2\.poisson = -1\.0 is outside"),
         (dict(body1__radius=0.0), ParameterError, r"body1\.radius = 0\.0 mm must be positive"),
         (dict(body2__radius=-3.0), ParameterError, r"body2\.radius = -3\.0 mm must be positive"),
@@ -823,8 +825,8 @@ def test_kernel_and_solver_parameter_errors():
     check_positive_definite(3.99, 1.0)
     with pytest.raises(ParameterError, match=r"must be a positive Young's modulus in Pa"):
         contact_modulus(0.0, 0.3, 210e9, 0.3)
-    with pytest.raises(ParameterError, match=r"must lie in \(-1, 0\.5\)"):
-        contact_modulus(210e9, 0.3, 210e9, 0.5)
+    with pytest.raises(ParameterError, match=r"must lie in \(-1, 0\.5\]"):
+        contact_modulus(210e9, 0.3, 210e9, 0.55)
     with pytest.raises(ParameterError, match=r"`pixel_size` must be positive in mm"):
         InfluenceOperator(8, 0.0, 230769.0, 1.0, "free")
     op = InfluenceOperator(8, 0.01, 230769.0, 1.0, "free")

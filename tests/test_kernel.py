@@ -70,7 +70,7 @@ def test_check_positive_definite_message():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(modulus1=0.0), r"`modulus1` must be a positive Young's modulus in Pa, got 0.0"),
-    (dict(poisson2=0.5), r"`poisson2` must lie in \(-1, 0.5\), got 0.5"),
+    (dict(poisson2=0.51), r"`poisson2` must lie in \(-1, 0.5\], got 0.51"),
 ])
 def test_contact_modulus_refuses_impossible_materials(kwargs, match):
     args = dict(modulus1=210e9, poisson1=0.3, modulus2=210e9, poisson2=0.3) | kwargs
@@ -91,3 +91,10 @@ def test_a_rigid_body_adds_no_compliance():
 def test_operator_refuses_bad_grid():
     with pytest.raises(ParameterError, match="`pixel_size` must be positive in mm"):
         InfluenceOperator(10, 0.0, 1.0)
+
+
+def test_an_incompressible_body_has_a_finite_contact_modulus():
+    # nu = 0.5 (rubber, seals) is the incompressible limit, not an impossible value:
+    # E' = 2 / ((1 - 0.25) / E1 + 0) on a rigid counter-body
+    assert contact_modulus(modulus1=10e6, poisson1=0.5, modulus2=math.inf,
+                           poisson2=0.3) == pytest.approx(2 * 10e6 / 0.75 / 1e6, rel=1e-15)

@@ -59,8 +59,8 @@ def contact_modulus(modulus1: float, poisson1: float, modulus2: float, poisson2:
         raise ParameterError("`modulus1` and `modulus2` are both inf: two rigid bodies have "
                              "no contact modulus")
     for name, value in (("poisson1", poisson1), ("poisson2", poisson2)):
-        if not (math.isfinite(value) and -1.0 < value < 0.5):
-            raise ParameterError(f"`{name}` must lie in (-1, 0.5), got {value!r}")
+        if not (math.isfinite(value) and -1.0 < value <= 0.5):  # 0.5: incompressible
+            raise ParameterError(f"`{name}` must lie in (-1, 0.5], got {value!r}")
     compliance = (1 - poisson1**2) / modulus1 + (1 - poisson2**2) / modulus2  # 1/Pa
     return 2.0 / compliance / 1e6
 
