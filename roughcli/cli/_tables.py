@@ -50,9 +50,13 @@ def flat_edge_hint(attrs) -> str:
     body on a flat counter-body carries its load to wherever the profile was cut."""
     if str(attrs.get("reduced_radius_mm", "")) != "inf":
         return ""
+    # the radii are the curvatures along the section (x): on a liner, sections along the
+    # bore's axis, that is the ring's face profile, not the bore (the reviewer: a +40 mm
+    # radius for an 80 mm bore made a convex cylinder of the concave liner)
     return ("; here both bodies are flat (no radius given), and a flat body always loads "
-            "the ends of its cut: give the part's real radius, e.g. --radius1 40 for a "
-            "liner of 80 mm bore (the form is still removed by --form)")
+            "the ends of its cut: give the real radii along the section, e.g. --radius2 for "
+            "a barrel-faced ring's crown radius on a liner section along the bore's axis "
+            "(the form is still removed by --form)")
 
 
 def middle_truncate(text: str, width: int = _FILE_WIDTH) -> str:
