@@ -172,6 +172,21 @@ def test_cli_counter_refusals(tmp_path, monkeypatch, args, message):
     assert not list(tmp_path.glob("*.nc"))
 
 
+def test_a_missing_counter_file_is_named_as_the_counter(tmp_path, monkeypatch):
+    # was "input file 'nosuch.h5' does not exist" (reviewer): the input was there
+    from roughcli.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    a, _ = _pair(tmp_path)
+    res = runner.invoke(app, ["solve", str(a), "--counter", "nosuch.h5", "--sections", "0.1",
+                              "-o", "c.nc"])
+    assert res.exit_code == 2, stderr_of(res)
+    assert stderr_of(res).strip() == ("roughcontact: error: counter-body file (--counter, "
+                                      "body2.surface) 'nosuch.h5' does not exist: check the "
+                                      "path")
+    assert not list(tmp_path.glob("*.nc"))
+
+
 def test_shift_without_counter_refused():
     from roughcli.errors import ParameterError
 

@@ -14,7 +14,7 @@ __all__ = ["plot"]
 
 @app.command()
 def plot(
-    result: Annotated[Path, typer.Argument(help="Result file written by `roughcontact solve` (.nc).",
+    result: Annotated[Path, typer.Argument(help="Result file (.nc) written by `roughcontact` solve, sweep or batch.",
                                            show_default=False)],
     output: Annotated[Path | None, typer.Option("-o", "--output", help="Figure file: .png, .pdf or .svg (default: <result stem>.png next to the result file, or <result stem>.y<Y>.png with --section).")] = None,
     section: Annotated[float | None, typer.Option(help="y of one solved section in mm: the paper's gap and pressure figure (needs solve --fields). Without it (the default): the overview page.")] = None,

@@ -23,7 +23,7 @@ __all__ = ["summary", "parameters_table"]
 
 @app.command()
 def summary(
-    result: Annotated[Path, typer.Argument(help="Result file written by `roughcontact solve` (.nc).",
+    result: Annotated[Path, typer.Argument(help="Result file (.nc) written by `roughcontact` solve, sweep or batch.",
                                            show_default=False)],
     fmt: FormatOpt = OutputFormat.table,
     json_output: JsonAliasOpt = False,

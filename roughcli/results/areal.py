@@ -53,7 +53,9 @@ AREAL_VARIABLE_ATTRS = {
     "max_complementarity": ("N/mm", "largest |p_i e_i| (MPa mm)"),
     "status": ("1", "solver status code"),
     "status_message": ("", "solver status message"),  # text: no units attribute
-    "iterations": ("1", "solver iterations (conjugate-gradient steps)"),
+    "iterations": ("1", "iterations of the whole map solve: Polonsky-Keer steps plus the "
+                        "polish's set updates and conjugate-gradient steps (what --max-iter "
+                        "bounds)"),
     "solve_time": ("s", "wall-clock time of the areal solve"),
     "edge_load_share": ("1", "share of the normal force on the outer 10 % frame of the map"),
     "plastic": ("1", "node at the hardness, p = H (1) or not (0)"),
