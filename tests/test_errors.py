@@ -515,6 +515,17 @@ def test_output_is_a_folder(cli, tmp_path):
     assert "is a folder: give a file path ending in .nc" in stderr_of(result)
 
 
+def test_output_is_a_dangling_symlink(cli, tmp_path):
+    # was refused only after the solve, as "created or changed by another program"
+    (tmp_path / "link.nc").symlink_to("/nonexistent/t.nc")
+    result = cli("solve", _csv(tmp_path), "--sections", "0", "-o", "link.nc")
+    assert result.exit_code == 2
+    assert stderr_of(result).strip() == (
+        "roughcontact: error: output 'link.nc' is a symbolic link to a missing file "
+        "('/nonexistent/t.nc'): remove the link, or give its target or another path with -o")
+    assert (tmp_path / "link.nc").is_symlink()
+
+
 def _enospc_to_netcdf(monkeypatch):
     """The disk fills while the variables are written (the HDF5 file already exists)."""
     import xarray as xr

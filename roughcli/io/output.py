@@ -88,6 +88,10 @@ def check_target(path, overwrite: bool, *, what: str = "a file path ending in .n
             f"over the file system's limit of {name_max}: choose a shorter name"
         )
     st = _stat(path, "output")
+    if st is None and os.path.islink(path):  # the result would replace the link itself
+        raise OutputError(f"output {str(path)!r} is a symbolic link to a missing file "
+                          f"({os.readlink(path)!r}): remove the link, or give its target or "
+                          f"another path with -o")
     if st is not None:
         if stat.S_ISDIR(st.st_mode):
             raise OutputError(f"output {str(path)!r} is a folder: give {what}")
