@@ -293,9 +293,18 @@ def test_cli_areal_sweep_with_flow_factors(tmp_path, monkeypatch):
         expected = (f"percolation: step {k} (mean pressure "
                     f"{float(ds['mean_pressure'].values[k]):.4g} MPa), contact fraction "
                     f"{float(ds['contact_fraction'].values[k]):.4f}")
-    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc")])
+    res = runner.invoke(app, ["summary", str(tmp_path / "m.sweep.nc"), "--all-rows"])
     assert res.exit_code == 0, stderr_of(res)
     assert expected in " ".join(stderr_of(res).split())
+    # the table has the flow factors too (they were in csv/json only: reviewer)
+    table = [ln for ln in stderr_of(res).splitlines() if ln.startswith("│")]
+    header = next(ln for ln in stderr_of(res).splitlines() if "phi_x" in ln)
+    assert all(h in header for h in ("h/sigma", "phi_x", "phi_y", "phi_s"))
+    with xr.open_dataset(tmp_path / "m.sweep.nc") as ds:
+        first = [f"{float(ds[n].values[0]):.4g}" for n in ("flow_h_over_sigma",
+                                                          "flow_factor_x", "flow_factor_y",
+                                                          "shear_flow_factor")]
+    assert [c.strip() for c in table[0].split("│")[-6:-2]] == first
     # the flow factors and the percolation point in summary -f csv and -f json
     import csv
     import io

@@ -298,6 +298,12 @@ def _areal_curves_table(ds, rows, *, all_rows: bool = False, width: int | None =
             Col("k", "stiffness", "{:.4g}", "N/mm", 3),
             *([Col("plastic", "plastic_fraction", "{:.2%}", "%", 1)]
               if "plastic_fraction" in ds.variables else []),
+            # --flow-factors: the Reynolds inputs per step (they were in csv/json only)
+            *([Col("h/sigma", "flow_h_over_sigma", "{:.4g}", "1", 2),
+               Col("phi_x", "flow_factor_x", "{:.4g}", "1", 1),
+               Col("phi_y", "flow_factor_y", "{:.4g}", "1", 1),
+               Col("phi_s", "shear_flow_factor", "{:.4g}", "1", 2)]
+              if "flow_factor_x" in ds.variables else []),
             Col("status", "status_message", "{}", "", 1, text=True)]
     return Group(*build_tables(title, cols, rows, all_rows=all_rows, width=width,
                                what="steps"))
