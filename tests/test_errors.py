@@ -401,12 +401,14 @@ CASES = {
     "--height-unit vs file": (b_height_unit_conflict, r"--height-unit nm conflicts with the "
                               r"file's height unit um: drop --height-unit or fix the file"),
     "no pixel size (csv)": (b_missing_pixel_csv, r"pixel size could not be read from 'map\.csv'; "
-                            r"you must provide it with --pixel-size \(mm\)"),
+                            r"you must provide it with --pixel-size \(mm\), or header lines "
+                            r"such as '# dx = 1 um' and '# height_unit = um'"),
     "no pixel size (h5)": (b_missing_pixel_h5, r"pixel size could not be read from 'map\.h5'; "
                            r"you must provide it with --pixel-size \(mm\)"),
     "no height unit (csv)": (b_missing_unit_csv, r"height unit could not be read from "
                              r"'map\.csv'; you must provide it with --height-unit "
-                             r"\(m, mm, um, nm\)"),
+                             r"\(m, mm, um, nm\), or header lines such as '# dx = 1 um' and "
+                             r"'# height_unit = um'"),
     "no height unit (h5)": (b_missing_unit_h5, r"height unit could not be read from 'map\.h5'; "
                             r"you must provide it with --height-unit \(m, mm, um, nm\)"),
     "unknown height unit": (b_unknown_unit, r"unknown --height-unit 'furlong': use one of m, mm, "

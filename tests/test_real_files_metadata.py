@@ -181,11 +181,13 @@ def test_all_missing_metadata_in_one_message():
         read_heightmap(DATA / "matrix-5.txt")
     assert str(e.value) == (
         "pixel size and height unit could not be read from 'matrix-5.txt'; you must provide "
-        "them with --pixel-size (mm) and --height-unit (m, mm, um, nm)")
+        "them with --pixel-size (mm) and --height-unit (m, mm, um, nm), or header lines such "
+        "as '# dx = 1 um' and '# height_unit = um'")
     with pytest.raises(MetadataError) as e:  # one given: the other alone
         read_heightmap(DATA / "matrix-5.txt", ReadOptions(pixel_size=0.001))
     assert str(e.value) == ("height unit could not be read from 'matrix-5.txt'; you must "
-                            "provide it with --height-unit (m, mm, um, nm)")
+                            "provide it with --height-unit (m, mm, um, nm), or header lines "
+                            "such as '# dx = 1 um' and '# height_unit = um'")
 
 
 def test_point_list_names_both_units():
@@ -319,3 +321,15 @@ def test_truncated_tmd_is_one_line(tmp_path):
     assert str(e.value) == (
         "SurfaceTopography cannot read 'cut.tmd': The file ended after 1920 of 360000 bytes "
         "of a data block; it is probably truncated.")
+
+
+def test_a_header_line_the_matrix_reader_does_not_know_is_named(tmp_path):
+    # '# z unit = um' was ignored without a word (reviewer)
+    p = tmp_path / "z.csv"
+    p.write_text("# z unit = um\n# dx = 1 um\n1 2 3\n4 5 6\n")
+    with pytest.raises(MetadataError) as e:
+        read_heightmap(p)
+    assert str(e.value) == (
+        "height unit could not be read from 'z.csv'; you must provide it with --height-unit "
+        "(m, mm, um, nm), or header lines such as '# dx = 1 um' and '# height_unit = um' (not "
+        "read: '# z unit = um'; the keys are dx, dy, height_unit, units)")

@@ -50,6 +50,21 @@ def parse_header(lines):
     return meta
 
 
+_HEADER_KEYS = ("dx", "dy", "height_unit", "units")
+
+
+def _header_hint(header) -> str:
+    """How the header says what is missing, and the '#' lines it did not understand (a
+    '# z unit = um' was ignored without a word: reviewer)."""
+    other = [ln.strip() for ln in header if ln.strip().startswith("#")
+             and ((m := _META.match(ln.strip())) is None or m.group(1).lower() not in _HEADER_KEYS)]
+    hint = ", or header lines such as '# dx = 1 um' and '# height_unit = um'"
+    if other:
+        shown = ", ".join(repr(ln) for ln in other[:3]) + (" ..." if len(other) > 3 else "")
+        hint += f" (not read: {shown}; the keys are {', '.join(_HEADER_KEYS)})"
+    return hint
+
+
 def header_length(meta, key, name):
     if key not in meta:
         return None
@@ -228,9 +243,14 @@ def read(path, options, rows=None) -> HeightMap:
     if z.shape[1] == 1:
         z = z.T
         file_dx = file_dx if file_dx is not None else file_dy
-    (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
-        lambda: resolve_spacing(file_dx, file_dy, options, name, single),
-        lambda: resolve_height_unit(file_unit, options, name))
+    try:
+        (dx, dy), (unit, factor) = resolve_together(  # every missing item in one message
+            lambda: resolve_spacing(file_dx, file_dy, options, name, single),
+            lambda: resolve_height_unit(file_unit, options, name))
+    except MetadataError as exc:
+        if "could not be read" not in str(exc):
+            raise
+        raise MetadataError(f"{exc}{_header_hint(header)}") from None
     def said(key, value):
         return f"header '# {key} = {' '.join(v for v in value if v)}'"
 
