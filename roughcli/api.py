@@ -26,7 +26,7 @@ import numpy as np
 
 from roughcli.config import build_from_options
 from roughcli.description import cli_params, name_given
-from roughcli.errors import ParameterError, RoughContactError
+from roughcli.errors import ParameterError, RoughContactError, reraise_reworded
 from roughcli.surface.heightmap import HeightMap
 
 __all__ = ["solve_map", "solve_areal", "sweep_map", "solve_profile", "options_of", "OPTIONS"]
@@ -58,14 +58,7 @@ def _keywords(options: dict):
         yield
     except RoughContactError as exc:
         given = {k for k, v in options.items() if v is not None}
-        text = name_given(str(exc), given, lambda p: f"`{p.name}`")
-        if text == str(exc):
-            raise
-        try:
-            renamed = type(exc)(text)
-        except TypeError:  # an error class with another signature: its own words
-            raise exc from None
-        raise renamed from exc
+        reraise_reworded(exc, name_given(str(exc), given, lambda p: f"`{p.name}`"))
 
 
 def solve_map(source: str | Path | HeightMap, *, config: str | Path | None = None,

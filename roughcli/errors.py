@@ -20,7 +20,7 @@ __all__ = [
     "OutputError",
     "SolverError",
     "MissingDependencyError",
-]
+]  # (and the helper reraise_reworded: __all__ lists the error classes only)
 
 
 class RoughContactError(Exception):
@@ -79,3 +79,16 @@ class SolverError(RoughContactError, RuntimeError):
 
 class MissingDependencyError(RoughContactError, ImportError):
     """An optional dependency needed for this feature is not installed."""
+
+
+def reraise_reworded(exc: RoughContactError, text: str):
+    """Raise ``exc`` again with the message ``text`` (the same class, chained), e.g. with
+    the user's own names in it; as it was when ``text`` is its message already, or when
+    its class takes other arguments than a message."""
+    if text == str(exc):
+        raise exc
+    try:
+        renamed = type(exc)(text)
+    except TypeError:  # an error class with another signature: its own words
+        raise exc from None
+    raise renamed from exc

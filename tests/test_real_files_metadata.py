@@ -74,83 +74,70 @@ def _csv(tmp_path, header, rows="1 2 3 4\n2 3 4 1\n3 4 1 2\n"):
     return p
 
 
-def test_implausible_pixel_stops_a_solve(tmp_path):
-    p = _csv(tmp_path, "# dx = 2 mm\n# height_unit = um\n")
-    out = tmp_path / "r.nc"
-    r = _solve(p, "-o", out)
-    assert r.exit_code == 2
-    assert r.output.strip() == (
-        "roughcontact: error: 'm.csv': pixel size dx = 2 mm (from header '# dx = 2 mm') is "
-        "implausible for a profilometer (expected 1e-06 to 1 mm): check the file's units, or "
-        "pass --pixel-size with the right value in mm (--pixel-size 2 confirms this one)")
-    assert not out.exists()
-    r = _solve(p, "-o", out, "--pixel-size", "2")  # confirmed: a warning naming the flag
-    assert r.exit_code == 0, r.output
-    assert ("roughcontact: warning: 'm.csv': pixel size dx = 2 mm (from --pixel-size) is "
-            "implausible for a profilometer (expected 1e-06 to 1 mm): check the value you "
-            "gave") in r.output
-    r = _solve(p, "-o", tmp_path / "r2.nc", "--pixel-size", "0.002")  # replaced
-    assert r.exit_code == 0, r.output
-    assert "implausible" not in r.output
+_ROWS = "1 2 3 4\n2 3 4 1\n3 4 1 2\n"
 
 
-def test_implausible_height_range_stops_a_solve(tmp_path):
-    p = _csv(tmp_path, "# dx = 1 um\n# height_unit = m\n",
-             "0.01 0.02 0.0 0.01\n0.02 0.01 0.0 0.01\n")
-    r = _solve(p, "-o", tmp_path / "r.nc")
-    assert r.exit_code == 2
-    assert r.output.strip() == (
-        "roughcontact: error: 'm.csv': height range 20 mm (unit m from header "
-        "'# height_unit = m') is implausible for a profilometer (over 10 mm): check the "
-        "height unit; --height-unit m confirms it")
-    r = _solve(p, "-o", tmp_path / "r.nc", "--height-unit", "m")
-    assert r.exit_code == 0, r.output
-    assert "height range 20 mm (unit m from --height-unit)" in r.output
-
-
-def test_heights_below_any_resolution_stop_a_solve(tmp_path):
+@pytest.mark.parametrize("header, rows, refusal, confirm, warning", [
+    pytest.param(
+        "# dx = 2 mm\n# height_unit = um\n", _ROWS,
+        "'m.csv': pixel size dx = 2 mm (from header '# dx = 2 mm') is implausible for a "
+        "profilometer (expected 1e-06 to 1 mm): check the file's units, or pass --pixel-size "
+        "with the right value in mm (--pixel-size 2 confirms this one)",
+        ["--pixel-size", "2"],
+        "'m.csv': pixel size dx = 2 mm (from --pixel-size) is implausible for a profilometer "
+        "(expected 1e-06 to 1 mm): check the value you gave", id="pixel size"),
+    pytest.param(
+        "# dx = 1 um\n# height_unit = m\n", "0.01 0.02 0.0 0.01\n0.02 0.01 0.0 0.01\n",
+        "'m.csv': height range 20 mm (unit m from header '# height_unit = m') is implausible "
+        "for a profilometer (over 10 mm): check the height unit; --height-unit m confirms it",
+        ["--height-unit", "m"],
+        "'m.csv': height range 20 mm (unit m from --height-unit) is implausible for a "
+        "profilometer (over 10 mm): check the unit you gave", id="height range over 10 mm"),
     # heights in m labelled nm: a 3 nm range written in m (3e-9) read as 3e-9 nm = 3e-15 mm
-    p = _csv(tmp_path, "# dx = 1 um\n# height_unit = nm\n",
-             "1e-9 2e-9 0 1e-9\n2e-9 1e-9 0 3e-9\n")
-    out = tmp_path / "r.nc"
-    r = _solve(p, "-o", out)
-    assert r.exit_code == 2
-    assert r.output.strip() == (
-        "roughcontact: error: 'm.csv': height range 3e-15 mm (unit nm from header "
-        "'# height_unit = nm') is implausible for a profilometer (below 1e-08 mm, under any "
-        "instrument's resolution): check the height unit; --height-unit nm confirms it")
-    assert not out.exists()
-    r = _solve(p, "-o", out, "--height-unit", "nm")  # confirmed: a warning
-    assert r.exit_code == 0, r.output
-    assert "height range 3e-15 mm (unit nm from --height-unit)" in r.output
-    flat = _csv(tmp_path, "# dx = 1 um\n# height_unit = nm\n", "0 0 0 0\n0 0 0 0\n")
-    r = runner.invoke(app, ["solve", str(flat), "--g0", "-1e-6", "-q", "-o",
-                            str(tmp_path / "flat.nc")])  # an exactly flat map is no slip
-    assert r.exit_code == 0 and "implausible" not in r.output, r.output
-
-
-def test_implausible_slope_stops_a_solve(tmp_path):
+    pytest.param(
+        "# dx = 1 um\n# height_unit = nm\n", "1e-9 2e-9 0 1e-9\n2e-9 1e-9 0 3e-9\n",
+        "'m.csv': height range 3e-15 mm (unit nm from header '# height_unit = nm') is "
+        "implausible for a profilometer (below 1e-08 mm, under any instrument's resolution): "
+        "check the height unit; --height-unit nm confirms it",
+        ["--height-unit", "nm"],
+        "'m.csv': height range 3e-15 mm (unit nm from --height-unit) is implausible for a "
+        "profilometer (below 1e-08 mm, under any instrument's resolution): check the unit "
+        "you gave", id="height range under 10 pm"),
     # heights in um labelled mm: steps of 1 and 3 mm over 1 um pixels, RMS slope
     # sqrt((3 x 1 + 2 x (2 x 1 + 9)) / 9) / 0.001 = 1667
-    p = _csv(tmp_path, "# dx = 1 um\n# height_unit = mm\n")
+    pytest.param(
+        "# dx = 1 um\n# height_unit = mm\n", _ROWS,
+        "'m.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 mm) is implausible "
+        "for a profilometer (over 3, 72 degrees): check the height unit and the pixel size; "
+        "--height-unit mm confirms them",
+        ["--height-unit", "mm"],
+        "'m.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 mm) is implausible "
+        "for a profilometer (over 3, 72 degrees): check the values you gave", id="RMS slope"),
+])
+def test_implausible_metadata_stops_a_solve(tmp_path, header, rows, refusal, confirm,
+                                            warning):
+    p = _csv(tmp_path, header, rows)
     out = tmp_path / "r.nc"
     r = _solve(p, "-o", out)
     assert r.exit_code == 2
-    assert r.output.strip() == (
-        "roughcontact: error: 'm.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 "
-        "mm) is implausible for a profilometer (over 3, 72 degrees): check the height unit "
-        "and the pixel size; --height-unit mm confirms them")
+    assert r.output.strip() == f"roughcontact: error: {refusal}"
     assert not out.exists()
-    (tmp_path / "um").mkdir()
-    right = _csv(tmp_path / "um", "# dx = 1 um\n# height_unit = um\n")  # slope 1.67: no word
-    r = _solve(right, "-o", out)
+    r = _solve(p, "-o", out, *confirm)  # confirmed by the user's flag: a warning
+    assert r.exit_code == 0, r.output
+    assert f"roughcontact: warning: {warning}" in r.output
+
+
+@pytest.mark.parametrize("header, rows, extra", [
+    ("# dx = 2 mm\n# height_unit = um\n", _ROWS, ["--pixel-size", "0.002"]),  # replaced
+    ("# dx = 1 um\n# height_unit = um\n", _ROWS, []),  # the slope's map in um: slope 1.67
+    ("# dx = 1 um\n# height_unit = nm\n", "0 0 0 0\n0 0 0 0\n", []),  # flat: no slip
+])
+def test_plausible_metadata_passes_without_a_word(tmp_path, header, rows, extra):
+    p = _csv(tmp_path, header, rows)
+    r = runner.invoke(app, ["solve", str(p), "--g0", "-1e-6", "-q", "-o",
+                            str(tmp_path / "r.nc"), *extra])
     assert r.exit_code == 0, r.output
     assert "implausible" not in r.output
-    r = _solve(p, "-o", tmp_path / "r2.nc", "--height-unit", "mm")  # confirmed: a warning
-    assert r.exit_code == 0, r.output
-    assert ("roughcontact: warning: 'm.csv': RMS slope 1.67e+03 along x (heights in mm, "
-            "dx = 0.001 mm) is implausible for a profilometer (over 3, 72 degrees): check "
-            "the values you gave") in r.output
 
 
 def test_info_still_reads_implausible_files_with_a_warning(tmp_path):

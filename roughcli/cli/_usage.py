@@ -106,20 +106,13 @@ def build_run(config, *, command: str, areal: bool, run):
     """:func:`roughcli.config.build_from_options` for a command: a refusal of a value the
     command line gave names its flag (:func:`flag_names`)."""
     from roughcli.config import build_from_options
-    from roughcli.errors import RoughContactError
+    from roughcli.errors import RoughContactError, reraise_reworded
 
     try:
         return build_from_options(config, command=command, areal=areal, **run)
     except RoughContactError as exc:
         given = {k for k, v in run.items() if v is not None and v is not False}
-        text = flag_names(str(exc), given)
-        if text == str(exc):
-            raise
-        try:
-            renamed = type(exc)(text)
-        except TypeError:  # an error class with another signature: its own words
-            raise exc from None
-        raise renamed from exc
+        reraise_reworded(exc, flag_names(str(exc), given))
 
 
 def _option_flags() -> dict:

@@ -105,25 +105,17 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
     z = np.asarray(hm.heights, dtype=float)
     if z.size and not np.isnan(z).all():
         span = float(np.nanmax(z) - np.nanmin(z))  # reductions: no copy of the map
-        if span > PLAUSIBLE_HEIGHT_RANGE_MM:
+        bound = (f"over {PLAUSIBLE_HEIGHT_RANGE_MM:g} mm" if span > PLAUSIBLE_HEIGHT_RANGE_MM
+                 else f"below {PLAUSIBLE_MIN_HEIGHT_RANGE_MM:g} mm, under any instrument's "
+                      f"resolution" if 0 < span < PLAUSIBLE_MIN_HEIGHT_RANGE_MM else None)
+        if bound is not None:
             unit = meta.get("height_unit", "?")
             flagged = options.height_unit is not None
             where = "--height-unit" if flagged else prov.get("height_unit", f"the {fmt} metadata")
             advice = ("check the unit you gave" if flagged else
                       f"check the height unit; --height-unit {unit} confirms it")
             found.append((f"{name!r}: height range {span:.6g} mm (unit {unit} from {where}) "
-                          f"is implausible for a profilometer (over "
-                          f"{PLAUSIBLE_HEIGHT_RANGE_MM:g} mm): {advice}", flagged))
-        elif 0 < span < PLAUSIBLE_MIN_HEIGHT_RANGE_MM:
-            unit = meta.get("height_unit", "?")
-            flagged = options.height_unit is not None
-            where = "--height-unit" if flagged else prov.get("height_unit", f"the {fmt} metadata")
-            advice = ("check the unit you gave" if flagged else
-                      f"check the height unit; --height-unit {unit} confirms it")
-            found.append((f"{name!r}: height range {span:.6g} mm (unit {unit} from {where}) "
-                          f"is implausible for a profilometer (below "
-                          f"{PLAUSIBLE_MIN_HEIGHT_RANGE_MM:g} mm, under any instrument's "
-                          f"resolution): {advice}", flagged))
+                          f"is implausible for a profilometer ({bound}): {advice}", flagged))
         elif lo <= hm.dx <= hi:  # a slope from an implausible dx says nothing more
             slope = _rms_slope_x(z, hm.dx)
             if slope > PLAUSIBLE_RMS_SLOPE:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roughcli.errors import InputFormatError, ParameterError, RoughContactError
+from roughcli.errors import InputFormatError, ParameterError, RoughContactError, reraise_reworded
 
 __all__ = ["CounterPlacement", "place_counter", "composite_heightmap", "counter_attrs",
            "surface_sq"]
@@ -196,11 +196,7 @@ def composite_heightmap(path, counter, options, *, level: str, form: str,
         text = str(exc)
         if text.startswith("input file "):
             text = "counter-body file (--counter, body2.surface) " + text[len("input file "):]
-        try:
-            renamed = type(exc)(text)
-        except TypeError:
-            raise exc from None
-        raise renamed from exc
+        reraise_reworded(exc, text)
     form1, z1, v1 = _form_removed(hm1, level, form)
     form2, z2, v2 = _form_removed(hm2, level, form)
     placed = place_counter(z2, v2, hm2.dx, hm2.dy, hm1.full_shape, hm1.dx, hm1.dy, shift,
