@@ -516,8 +516,8 @@ def test_capped_load_control_on_the_benchmark_map_converges():
 def test_a_signal_while_joining_the_fft_helpers_waits_for_them(exc_type, monkeypatch):
     """A Ctrl-C (or SIGTERM's exit) raised in the product's join() left a helper thread
     inside pocketfft, and the exit ended that daemon thread in C++ ("terminate called
-    without an active exception", exit 134: 2 of 12 real Ctrl-C to `solve --areal`, 0 of
-    30 after). The signal is injected at the first join(); the helper must have finished
+    without an active exception", exit 134: 2 of 12 real Ctrl-C to `solve --areal`; 4 of
+    60 with only the join fixed; 0 of 45 with non-daemon helpers). The signal is injected at the first join(); the helper must have finished
     its block before it propagates."""
     import threading
     import time
@@ -529,8 +529,11 @@ def test_a_signal_while_joining_the_fft_helpers_waits_for_them(exc_type, monkeyp
 
     finished = []
 
+    daemons = []
+
     def work(chunk):
         if threading.current_thread() is not threading.main_thread():
+            daemons.append(threading.current_thread().daemon)
             time.sleep(0.3)  # a helper's block, still running when the signal comes
             finished.append(len(chunk))
 
@@ -541,3 +544,6 @@ def test_a_signal_while_joining_the_fft_helpers_waits_for_them(exc_type, monkeyp
         areal._over_blocks(work, list(range(4 * areal.MIN_BLOCKS_PER_THREAD)))
     assert finished == [2 * areal.MIN_BLOCKS_PER_THREAD]  # the second half, done
     assert len(calls) >= 2  # interrupted once, then joined
+    # and were one missed (a signal inside start()), the exit would wait for it: a daemon
+    # ended at exit inside pocketfft aborted (4 of 60 Ctrl-C with daemon helpers)
+    assert daemons == [False]

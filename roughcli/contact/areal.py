@@ -140,10 +140,13 @@ def _over_blocks(work, starts: list[int]) -> None:
         except BaseException as exc:  # re-raised in the caller's thread
             errors.append(exc)
 
-    helpers = [threading.Thread(target=run, args=(c,), daemon=True) for c in chunks[1:]]
-    for t in helpers:
-        t.start()
+    # not daemons: were one still inside pocketfft when the interpreter exits, a daemon is
+    # ended as it takes the interpreter lock back in C++ code (std::terminate, exit 134);
+    # the exit waits for a non-daemon thread (its block takes milliseconds)
+    helpers = [threading.Thread(target=run, args=(c,)) for c in chunks[1:]]
     try:
+        for t in helpers:  # (inside: a signal between two starts still joins the first)
+            t.start()
         work(chunks[0])
     finally:
         # A Ctrl-C raised in join() left a helper inside pocketfft; the exit then ended that
@@ -151,7 +154,7 @@ def _over_blocks(work, starts: list[int]) -> None:
         # 134, 2 of 12 interrupted areal solves): each helper finishes its block (ms) first.
         signalled = None
         for t in helpers:
-            while t.is_alive():
+            while t.is_alive():  # (False for a helper never started)
                 try:
                     t.join()
                 except BaseException as exc:  # noqa: BLE001 -- re-raised once all are joined
