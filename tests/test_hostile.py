@@ -837,12 +837,13 @@ def test_stress_fields_count_in_the_memory_budget(tmp_path):
     liner = REPO / "sample_data" / "liner.h5"
     run = roughcontact("solve", liner, "--all-sections", "--stress", "--fields", "-o", "o.nc",
                        cwd=tmp_path)
-    # 296 MiB fixed + 702 x 702 x (64 + 100 + 64 x 100) B = 3380 MiB
+    # 296 MiB fixed + 702 x 702 x (64 + 100 + 80 x 100) B = 4132 MiB; (2048 - 296) MiB fit
+    # 320 such sections
     assert_one_line_error(run)
     assert run.lines() == [
         "roughcontact: error: 'liner.h5': 702 sections of 702 points with stress fields on "
-        "100 depths need about 3.3 GiB of memory, over the memory budget of 2 GiB: choose "
-        "at most 398 sections (--sections, --every), fewer depth points (--stress-points), "
+        "100 depths need about 4.04 GiB of memory, over the memory budget of 2 GiB: choose "
+        "at most 320 sections (--sections, --every), fewer depth points (--stress-points), "
         "no --fields, or raise --memory-budget (MiB)"]
     run = roughcontact("solve", liner, "--sections", "0.1", "--memory-budget", "100", "-o",
                        "o.nc", cwd=tmp_path)
@@ -853,13 +854,17 @@ def test_stress_fields_count_in_the_memory_budget(tmp_path):
     assert listing(tmp_path) == []
 
 
-def test_the_stress_fields_estimate_against_the_measured_peak(tmp_path):
+@pytest.mark.parametrize("every, sections, depths", [(5, 141, 100), (20, 36, 300)])
+def test_the_stress_fields_estimate_against_the_measured_peak(tmp_path, every, sections,
+                                                              depths):
     from roughcli.runs.pipeline import sections_memory
 
     liner = REPO / "sample_data" / "liner.h5"
-    run = roughcontact("solve", liner, "--every", "5", "--stress", "--fields", "-q", "-o",
+    run = roughcontact("solve", liner, "--every", every, "--stress", "--fields",
+                       "--stress-points", depths, "--memory-budget", "10000", "-q", "-o",
                        "o.nc", cwd=tmp_path)
     assert run.code == 0, run.err
-    estimate = sections_memory(141, 702, fields=True, stress_points=100)
-    # an upper bound, not far above: measured 770 MiB against 915
-    assert run.maxrss_mb <= estimate <= 1.35 * run.maxrss_mb, (run.maxrss_mb, estimate)
+    estimate = sections_memory(sections, 702, fields=True, stress_points=depths)
+    # an upper bound, not far above: measured 770 MiB against 1067, and 839 against 877
+    # (the second reviewer's case, over the estimate at 64 B per depth)
+    assert run.maxrss_mb <= estimate <= 1.45 * run.maxrss_mb, (run.maxrss_mb, estimate)

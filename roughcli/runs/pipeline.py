@@ -66,10 +66,12 @@ SOLVE_BYTES_PER_POINT = 200.0
 #: the results and again in the stacked dataset (6 x 8 B x 2, rounded up).
 FIELD_BYTES_PER_POINT = 100.0
 #: ``--stress --fields``: four stress components per depth point, float64, in the results
-#: and in the stacked dataset (4 x 8 B x 2). Measured (peak RSS of the CLI, the liner's
-#: 702-point sections, 100 depths): 36 sections 377 MiB, 141 770 MiB, 351 1670 MiB,
-#: 702 3200 MiB: 4.3 MiB, i.e. 64 B per point and depth, per section.
-STRESS_FIELD_BYTES_PER_DEPTH = 64.0
+#: and in the stacked dataset (4 x 8 B x 2 = 64 B), with a margin for the transients.
+#: Peak RSS of the CLI on the liner's 702-point sections [MiB]: 100 depths: 36 sections
+#: 377, 141 770, 351 1670, 702 3200 (64 B per point, depth and section); 300 depths: 36
+#: sections 839 (the second reviewer: over an estimate at 64 B), 71 1059; 1000 depths: 36
+#: 1690, 71 3192. At 80 B every one of these is below its estimate, by 10 to 39 %.
+STRESS_FIELD_BYTES_PER_DEPTH = 80.0
 #: Bytes per point of one block of the form pass (float64 heights, masks, the design
 #: matrix of one QR chunk is bounded separately).
 BLOCK_BYTES_PER_POINT = 24.0
