@@ -108,11 +108,12 @@ _ROWS = "1 2 3 4\n2 3 4 1\n3 4 1 2\n"
     pytest.param(
         "# dx = 1 um\n# height_unit = mm\n", _ROWS,
         "'m.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 mm) is implausible "
-        "for a profilometer (over 3, 72 degrees): check the height unit and the pixel size; "
-        "--height-unit mm confirms them",
+        "for a profilometer (over 10, 84 degrees): check the height unit and the pixel size; "
+        "for a surface this steep (spikes, a grating) --height-unit mm confirms them",
         ["--height-unit", "mm"],
         "'m.csv': RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 mm) is implausible "
-        "for a profilometer (over 3, 72 degrees): check the values you gave", id="RMS slope"),
+        "for a profilometer (over 10, 84 degrees): check the unit you gave and the pixel "
+        "size", id="RMS slope"),
 ])
 def test_implausible_metadata_stops_a_solve(tmp_path, header, rows, refusal, confirm,
                                             warning):
@@ -127,10 +128,22 @@ def test_implausible_metadata_stops_a_solve(tmp_path, header, rows, refusal, con
     assert f"roughcontact: warning: {warning}" in r.output
 
 
+def test_a_pixel_size_flag_does_not_confirm_the_slope(tmp_path):
+    # the file's height unit is what a 1000 x slope slip is in: --pixel-size for a file
+    # without one left the refusal a warning (the second reviewer)
+    p = _csv(tmp_path, "# height_unit = mm\n", _ROWS)
+    r = _solve(p, "-o", tmp_path / "r.nc", "--pixel-size", "0.001")
+    assert r.exit_code == 2
+    assert "RMS slope 1.67e+03 along x (heights in mm, dx = 0.001 mm)" in r.output
+
+
 @pytest.mark.parametrize("header, rows, extra", [
     ("# dx = 2 mm\n# height_unit = um\n", _ROWS, ["--pixel-size", "0.002"]),  # replaced
     ("# dx = 1 um\n# height_unit = um\n", _ROWS, []),  # the slope's map in um: slope 1.67
     ("# dx = 1 um\n# height_unit = nm\n", "0 0 0 0\n0 0 0 0\n", []),  # flat: no slip
+    # a grating's 5 um walls over 1 um pixels: RMS slope 5, steep but real (reviewer: 3.1
+    # for an AFM grating, 5.4 for an optical map with spikes were refused at a bound of 3)
+    ("# dx = 1 um\n# height_unit = um\n", "0 5 0 5\n5 0 5 0\n", []),
 ])
 def test_plausible_metadata_passes_without_a_word(tmp_path, header, rows, extra):
     p = _csv(tmp_path, header, rows)

@@ -26,14 +26,16 @@ PLAUSIBLE_PIXEL_MM = (1e-6, 1.0)
 #: Largest height range (max - min) a roughness measurement spans [mm].
 PLAUSIBLE_HEIGHT_RANGE_MM = 10.0
 #: Smallest non-zero height range [mm]: 10 pm, below the vertical resolution of every
-#: profilometer and interferometer (a super-polished mirror spans ~1 nm); heights in m
-#: read as nm or um land far below it. An exactly flat map (range 0) is not refused.
+#: profilometer and interferometer (a super-polished mirror spans ~1 nm; an AFM map of one
+#: spans 40 pm); heights in m read as nm land far below it, heights in m read as um only
+#: where the real range is under 10 um. An exactly flat map (range 0) is not refused.
 PLAUSIBLE_MIN_HEIGHT_RANGE_MM = 1e-8
-#: Largest RMS slope along x [1]: 3 is 72 degrees, beyond what optical instruments
-#: accept (numerical aperture) and far beyond a stylus tip; heights in um read as mm
-#: (x 1000) or a pixel size 1000 x too small land above it. Measured engineering
-#: surfaces lie below ~0.5 (the liner sample: 0.15).
-PLAUSIBLE_RMS_SLOPE = 3.0
+#: Largest RMS slope along x [1]: 10 is 84 degrees. Engineering surfaces lie below ~0.5
+#: (the liner sample: 0.15), so heights in um read as mm (x 1000) or a pixel size 1000 x
+#: too small land far above it; real steep maps stay below it (the second reviewer: an AFM
+#: grating with 100 nm steps at 10 nm pixels 3.1, an optical map with 1 % spikes of 20 um
+#: 5.4, both refused at the first bound of 3).
+PLAUSIBLE_RMS_SLOPE = 10.0
 _SLOPE_ROWS = 64  # rows sampled for the RMS slope (a plausibility check, not a result)
 
 
@@ -74,7 +76,7 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
     Pixel size: outside ``PLAUSIBLE_PIXEL_MM`` (1 nm to 1 mm); height range (max - min of
     the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm) or, not zero, below
     ``PLAUSIBLE_MIN_HEIGHT_RANGE_MM`` (10 pm); RMS slope along x (forward differences on
-    up to 64 evenly spaced rows) above ``PLAUSIBLE_RMS_SLOPE`` (3). Each message names the
+    up to 64 evenly spaced rows) above ``PLAUSIBLE_RMS_SLOPE`` (10). Each message names the
     value, where it came from (the file's metadata, or the flag that gave or confirmed
     it) and the flag that confirms or replaces it. A value given by the user's own flag
     (``--pixel-size``, ``--height-unit``) is "confirmed": it warns, never refuses.
@@ -120,13 +122,17 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
             slope = _rms_slope_x(z, hm.dx)
             if slope > PLAUSIBLE_RMS_SLOPE:
                 unit = meta.get("height_unit", "?")
-                flagged = options.height_unit is not None or options.pixel_size is not None
-                advice = ("check the values you gave" if flagged else
-                          f"check the height unit and the pixel size; --height-unit {unit} "
-                          f"confirms them")
+                # the height unit is what a slip of 1000 x is usually in: only it confirms
+                # (a --pixel-size given for a file without one did not, the reviewer)
+                flagged = options.height_unit is not None
+                advice = ("check the unit you gave and the pixel size" if flagged else
+                          f"check the height unit and the pixel size; for a surface this "
+                          f"steep (spikes, a grating) --height-unit {unit} confirms them")
+                degrees = math.degrees(math.atan(PLAUSIBLE_RMS_SLOPE))
                 found.append((f"{name!r}: RMS slope {slope:.3g} along x (heights in {unit}, "
                               f"dx = {hm.dx:.6g} mm) is implausible for a profilometer (over "
-                              f"{PLAUSIBLE_RMS_SLOPE:g}, 72 degrees): {advice}", flagged))
+                              f"{PLAUSIBLE_RMS_SLOPE:g}, {degrees:.0f} degrees): {advice}",
+                              flagged))
     return found
 
 
