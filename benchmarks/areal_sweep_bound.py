@@ -9,14 +9,16 @@ MPa, log-spaced, load control, free boundary) is solved
 - *warm*: from the frozen-set prediction of the previous step (what ``sweep --areal``
   does; the prediction's own FFT product counted with it);
 - *oracle*: from the step's own answer, multiplied node by node by (1 + eps N(0, 1)) on its
-  exact contact set (eps = ``--noise``, default 1e-3). No prediction can be closer than
-  the answer itself; this start is 1e-3 from it in L2 where the prediction is ~0.08.
+  exact contact set (eps = ``--noise``, default 1e-3): about eps from it in L2, where the
+  frozen-set prediction is 0.08 (``benchmarks/areal_sweep_starts.py`` prints that
+  distance for the steps above 10 MPa).
 
 and each step's stiffness K_AA^-1 1 (an output of the sweep, the same for every start) is
 timed once. Printed: iterations and CPU seconds per step, the totals with the stiffness,
-and the ratios cold / warm and cold / oracle: the second is an upper bound of what a
-better start could give (the iterations that remain are the Polonsky-Keer CG tail on the
-final set, which a start does not remove, and the stiffness).
+and the ratios cold / warm and cold / oracle: the second is what a start as close as eps
+(with the exact contact set) gives, so a bound for any start no closer than that; a start
+closer still gives more (``--noise 1e-6``). The iterations that remain are the
+Polonsky-Keer CG tail on the final set and, beside them, the stiffness solve.
 
     python benchmarks/areal_sweep_bound.py [--noise 1e-3] [--threads 1]
 
