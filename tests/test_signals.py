@@ -450,7 +450,7 @@ def test_a_signal_during_the_stresses_ends_the_run(sig, tmp_path):
     Ctrl-C, 2 of 2 SIGTERM) on a half-sent result or on the call queue's feeder at exit."""
     out = tmp_path / "s.nc"
     cmd = _command() + ["solve", str(LINER), "--all-sections", "--stress", "--fields",
-                        "--workers", "2", "--memory-budget", "4000", "-o", str(out)]
+                        "--workers", "2", "--memory-budget", "8000", "-o", str(out)]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True, env=_env())
     reader = _StderrReader(proc)
