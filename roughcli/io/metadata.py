@@ -37,6 +37,8 @@ PLAUSIBLE_MIN_HEIGHT_RANGE_MM = 1e-8
 #: 5.4, both refused at the first bound of 3).
 PLAUSIBLE_RMS_SLOPE = 10.0
 _SLOPE_ROWS = 64  # rows sampled for the RMS slope (a plausibility check, not a result)
+_SLOPE_COLUMNS = 16384  # ... and the first this many points of each: at most 8 MiB (a
+#                         512 x 2^19 map's 64 whole rows took 0.5 GB: tests/test_hostile.py)
 
 
 class ImplausibleMetadataWarning(UserWarning):
@@ -76,7 +78,8 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
     Pixel size: outside ``PLAUSIBLE_PIXEL_MM`` (1 nm to 1 mm); height range (max - min of
     the valid heights) above ``PLAUSIBLE_HEIGHT_RANGE_MM`` (10 mm) or, not zero, below
     ``PLAUSIBLE_MIN_HEIGHT_RANGE_MM`` (10 pm); RMS slope along x (forward differences on
-    up to 64 evenly spaced rows) above ``PLAUSIBLE_RMS_SLOPE`` (10). Each message names the
+    up to 64 evenly spaced rows, their first 16384 points) above ``PLAUSIBLE_RMS_SLOPE``
+    (10). Each message names the
     value, where it came from (the file's metadata, or the flag that gave or confirmed
     it) and the flag that confirms or replaces it. A value given by the user's own flag
     (``--pixel-size``, ``--height-unit``) is "confirmed": it warns, never refuses.
@@ -138,11 +141,11 @@ def implausible_findings(hm, path, options: ReadOptions | None = None) -> list[t
 
 def _rms_slope_x(z: np.ndarray, dx: float) -> float:
     """RMS of the forward differences along x / dx on up to ``_SLOPE_ROWS`` evenly spaced
-    rows (NaN where no two neighbours are valid)."""
+    rows, their first ``_SLOPE_COLUMNS`` points (NaN where no two neighbours are valid)."""
     if z.ndim != 2 or z.shape[1] < 2:
         return math.nan
     rows = np.unique(np.linspace(0, z.shape[0] - 1, min(_SLOPE_ROWS, z.shape[0])).astype(int))
-    d = np.diff(z[rows], axis=1)
+    d = np.diff(np.asarray(z[rows, :_SLOPE_COLUMNS], dtype=float), axis=1)
     if np.isnan(d).all():
         return math.nan
     return float(np.sqrt(np.nanmean(d * d))) / dx
