@@ -8,7 +8,7 @@ errors. A single profile has one section, row 0 at y = 0.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,7 +33,7 @@ class SectionChoice:
     all: bool = False
     # how a refusal names the positions and the stride: the flags, or the config's keys
     # when the config file chose them (:meth:`from_config`)
-    said: tuple[str, str] = ("--sections", "--every")
+    said: tuple[str, str] = field(default=("--sections", "--every"), compare=False)
 
     @classmethod
     def from_config(cls, cfg) -> SectionChoice:
