@@ -477,6 +477,6 @@ def test_a_signal_during_the_stresses_ends_the_run(sig, tmp_path):
     assert not timed_out, f"the run did not stop within {STOP_TIMEOUT} s of the signal"
     word = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}[sig]
     assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
-    assert err.strip() == (f"roughcontact: error: {word} after 702 of 702 sections; no "
-                           f"output written"), err
+    assert err.strip() == (f"roughcontact: error: {word} after 702 of 702 sections, during "
+                           f"the subsurface stresses; no output written"), err
     assert sorted(p.name for p in tmp_path.iterdir()) == []

@@ -122,14 +122,21 @@ def solve(
     done = [0]
     total = len(prep.rows)
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    stage = [""]  # what runs after the last section, for the line a signal prints
     try:
         with progress_callback(console, "solving sections", total, quiet, done) as callback:
-            result = guarded(debug, run, input, cfg, on_section_done=callback,
+            def section_done(i, n, item):
+                callback(i, n, item)
+                if i == n and cfg.stress.enabled:  # the stresses of every section follow
+                    stage[0] = ", during the subsurface stresses"
+
+            result = guarded(debug, run, input, cfg, on_section_done=section_done,
                              command_line=command_line, prepared=prep)
+        stage[0] = ""
         written = guarded(debug, write_netcdf, result.dataset, out_path, overwrite=overwrite,
                           compress=cfg.output.compress, expect=out_state)
     except (KeyboardInterrupt, Terminated) as exc:
-        stopped(exc, f"after {done[0]} of {total} sections", out_path, out_state)
+        stopped(exc, f"after {done[0]} of {total} sections{stage[0]}", out_path, out_state)
     wrote(written)
 
     failed = result.failed
