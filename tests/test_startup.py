@@ -390,3 +390,48 @@ def test_closed_or_full_standard_streams_give_one_line_not_a_traceback(tmp_path)
         "roughcontact: error: cannot write to standard output or error (No space left on "
         "device): check where they go (a full disk, a closed pipe)")
     assert out.exists()
+
+
+# --- one read of a map whose every row is solved -------------------------------------------
+
+def _count_reads(monkeypatch):
+    """Calls of the HDF5 reader's heights read (rows asked for) and tiled pass, counted
+    around the real functions."""
+    from roughcli.io._hdf5 import Hdf5Reader
+
+    calls = {"rows read": 0, "tile passes": 0}
+    read, tiles = Hdf5Reader.read, Hdf5Reader.iter_blocks
+
+    def counted_read(path, options, rows=None):
+        if rows is None or len(rows):
+            calls["rows read"] += 1
+        return read(path, options, rows=rows)
+
+    def counted_tiles(*args, **kwargs):
+        calls["tile passes"] += 1
+        yield from tiles(*args, **kwargs)
+
+    monkeypatch.setattr(Hdf5Reader, "read", staticmethod(counted_read))
+    monkeypatch.setattr(Hdf5Reader, "iter_blocks", staticmethod(counted_tiles))
+    return calls
+
+
+def test_every_row_solved_reads_the_map_once(monkeypatch):
+    """--all-sections (and the areal mode) read the heights once: the form pass uses the
+    rows read for the sections. A few sections still stream the form pass (tiles) and read
+    their rows; both ways fit the same form and give the same heights."""
+    from roughcli.runs.areal import prepare_areal
+
+    calls = _count_reads(monkeypatch)
+    every = _liner(None)
+    assert calls == {"rows read": 1, "tile passes": 0}
+    cfg = build_from_options(CONFIG, command="solve", areal=True, mean_pressure=10.0)
+    prepare_areal(LINER, cfg)
+    assert calls == {"rows read": 2, "tile passes": 0}
+    few = _liner(100)  # rows 0, 100, ..., 700
+    assert calls == {"rows read": 3, "tile passes": 1}
+    np.testing.assert_allclose(every.form.coefficients, few.form.coefficients, rtol=1e-12)
+    assert every.form.sq == pytest.approx(few.form.sq, rel=1e-12)
+    for k in few.rows:
+        np.testing.assert_allclose(every.missing[int(k)].heights, few.missing[int(k)].heights,
+                                   rtol=0, atol=1e-15)

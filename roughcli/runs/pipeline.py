@@ -242,8 +242,13 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
     # --level rows, whose row means need them.
     partial = hm.rows is not None and not in_memory
     sample = sample_rows(hm.full_shape, rows) if partial else None
-    if hm.rows is None or in_memory:
-        blocks = [(hm.row_index, hm.heights, hm.valid_mask)]
+    if partial and sample is None and np.unique(rows).size == hm.full_shape[0]:
+        # every row is solved (--all-sections, the areal mode): one read serves the form
+        # pass and the sections, instead of a streamed pass and then the rows
+        hm = _read_again(path, options, np.arange(hm.full_shape[0]))
+        partial = False
+    if hm.rows is None or in_memory or not partial:
+        blocks = _row_slices(hm)
     elif sample is not None:  # a map too large to stream whole: whole rows, evenly spread
         part = _read_again(path, options, sample)
         blocks = [(part.row_index, part.heights, part.valid_mask)]
@@ -287,6 +292,16 @@ def prepare(path, cfg: RunConfig, *, sections_memory_check: bool = True) -> Prep
                        setup.reference_length, setup.reference_length_source, setup.g0,
                        setup.load, setup.g0_rule, missing, cond.spikes, cond.x_range,
                        cond.full_kernel_range, float(sq))
+
+
+def _row_slices(hm: HeightMap, max_values: int = BLOCK_VALUES):
+    """(rows, heights, valid) views of whole rows of a map in memory, each of at most
+    ``max_values`` points (at least one row): the form pass's ``--level rows`` copy is one
+    slice, not the map."""
+    step = max(1, max_values // max(hm.nx, 1))
+    valid = hm.valid_mask
+    for s in range(0, hm.heights.shape[0], step):
+        yield hm.row_index[s:s + step], hm.heights[s:s + step], valid[s:s + step]
 
 
 def _read_again(path, options, rows) -> HeightMap:
