@@ -191,3 +191,32 @@ def test_level_rows_mean_median_line():
     assert line.offset[4] == 0.0 and line.slope[5] == 0.0 and line.heights[5, 0] == 0.0
     with pytest.raises(ParameterError, match="mean, median, line"):
         level_rows(z, None, dx, "poly")
+
+
+@pytest.mark.parametrize("kind", ["plane", "poly:2", "sphere"])
+def test_all_valid_and_masked_chunks_against_numpy_lstsq(monkeypatch, kind):
+    """Chunks of three rows (CHUNK_POINTS = 3.3 rows): the chunks without invalid points
+    take the fit's all-valid path, the others the masked one; together they give numpy's
+    least squares on every valid point."""
+    import roughcli.surface.form as form_module
+
+    monkeypatch.setattr(form_module, "CHUNK_POINTS", 200)
+    rng = np.random.default_rng(8)
+    ny, nx, dx, dy = 23, 61, 0.004, 0.009
+    x, y = grid(ny, nx, dx, dy)
+    z = 0.3 + 0.02 * x - 0.05 * y + 0.4 * (x - 0.1) ** 2 + 0.4 * (y - 0.05) ** 2
+    z = z + 1e-3 * rng.standard_normal((ny, nx))
+    valid = np.ones((ny, nx), dtype=bool)
+    valid[:6] = rng.random((6, nx)) > 0.2  # the first two chunks masked, and the sixth
+    valid[16, 40:45] = False
+    f = fit_form_blocks([(np.arange(ny), z, valid)], (ny, nx), dx, dy, kind)
+    xc, yc = (nx - 1) * dx / 2, (ny - 1) * dy / 2
+    cols = {"plane": [x ** 0, x, y], "poly:2": [x ** 0, x, y, x * x, x * y, y * y],
+            "sphere": [x ** 0, x, y, (x - xc) ** 2 + (y - yc) ** 2]}[kind]
+    a = np.column_stack([c[valid] for c in cols])
+    coef, *_ = np.linalg.lstsq(a, z[valid], rcond=None)
+    fitted = np.column_stack([c.ravel() for c in cols]) @ coef
+    np.testing.assert_allclose(f.evaluate(np.arange(ny)).ravel(), fitted, rtol=0, atol=1e-13)
+    r = z[valid] - a @ coef
+    assert f.sq == pytest.approx(float(np.sqrt(np.mean(r * r))), rel=1e-10)
+    assert f.count == valid.sum()

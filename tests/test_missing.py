@@ -92,3 +92,39 @@ def test_runs():
     assert runs_of_invalid(np.isnan(Z)) == [(2, 4)]
     assert runs_of_invalid(np.array([True, False, True, True])) == [(0, 1), (2, 4)]
     assert runs_of_invalid(np.zeros(3, dtype=bool)) == []
+
+
+@pytest.mark.parametrize("policy", ["interpolate", "drop"])
+def test_conditioned_rows_and_their_sq(policy):
+    """condition_sections on a map of sines (whole periods, no form): rows without
+    invalid points are solved as they are, a row with a short invalid run is filled
+    (interpolate) or skipped (drop), and Sq is the RMS over the solved rows: a / sqrt(2)
+    for the untouched rows."""
+    from roughcli.surface.conditioning import condition_sections
+    from roughcli.surface.form import fit_form_blocks
+
+    ny, nx, dx, a = 6, 400, 0.001, 2e-4
+    x = np.arange(nx) * dx
+    z = np.tile(a * np.sin(2 * np.pi * x / (40 * dx)), (ny, 1))
+    valid = np.ones((ny, nx), dtype=bool)
+    valid[2, 100:103] = False  # at zero crossings' neighbours: filled by the chord
+    form = fit_form_blocks([(np.arange(ny), z, valid)], (ny, nx), dx, dx, "none")
+    rows = np.arange(ny)
+    c = condition_sections(form, rows, z, valid, dx=dx, dy=dx, level="none",
+                           missing=policy, max_gap=5)
+    for k in (0, 1, 3, 4, 5):
+        np.testing.assert_array_equal(c.missing[k].heights, z[k])
+        assert c.missing[k].n_invalid == 0 and not c.missing[k].skip
+    filled = c.missing[2]
+    assert filled.skip == (policy == "drop") and filled.n_invalid == 3
+    if policy == "drop":
+        assert c.sq == pytest.approx(a / np.sqrt(2), rel=1e-12)
+    else:
+        h = filled.heights
+        np.testing.assert_allclose(h[100:103], np.interp([100, 101, 102], [99, 103],
+                                                         z[2, [99, 103]]), rtol=1e-14)
+        expected = np.sqrt((5 * nx * a * a / 2 + (h * h).sum()) / (ny * nx))
+        assert c.sq == pytest.approx(expected, rel=1e-12)
+    with pytest.raises(ParameterError, match="`missing` must be one of"):  # every row valid
+        condition_sections(form, rows, z, np.ones_like(valid), dx=dx, dy=dx, level="none",
+                           missing="ignore", max_gap=5)

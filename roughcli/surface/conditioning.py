@@ -37,7 +37,7 @@ import numpy as np
 from roughcli.errors import ParameterError
 from roughcli.surface.filters import despike, gaussian_weights, separate_areal, separate_profile
 from roughcli.surface.form import Form, NoValidPointsError, fit_form_blocks, level_rows
-from roughcli.surface.missing import fill_missing
+from roughcli.surface.missing import MissingResult, check_missing_options, fill_missing
 
 __all__ = ["Conditioned", "reference_kind", "fit_map_form", "remove_form",
            "condition_sections", "filter_map"]
@@ -158,7 +158,17 @@ def condition_sections(form: Form, rows, heights, valid, *, dx: float, dy: float
     filtering = lambda_c is not None or lambda_s is not None
     out, spikes = {}, {}
     x_range, full = (0, nx), None
+    check_missing_options(missing, max_gap)
+    # a row with every point valid, no despiking and no filter is solved as it is
+    # (fill_missing's answer for it, without its per-row cost on a map of rows)
+    as_is = (valid.all(axis=1) if despike_sigma is None and not filtering
+             else np.zeros(rows.size, dtype=bool))
     for i, k in enumerate(rows):
+        if as_is[i]:
+            row = z[i].copy()  # its own array, as fill_missing's: the map is not kept
+            out[int(k)] = (MissingResult(row, 0, 0, 0, False, ""), row)
+            spikes[int(k)] = 0
+            continue
         ok = valid[i]
         n_spikes = 0
         if despike_sigma is not None and ok.sum() > 0:
@@ -180,12 +190,14 @@ def condition_sections(form: Form, rows, heights, valid, *, dx: float, dy: float
     a, b = x_range
     solved = {}
     s2, count = 0.0, 0
+    whole = (a, b) == (0, nx)
     for k, (fill, h) in out.items():
-        h = np.asarray(h)[a:b]
-        solved[k] = replace(fill, heights=h)
+        h = np.asarray(h) if whole else np.asarray(h)[a:b]
+        solved[k] = fill if h is fill.heights else replace(fill, heights=h)
         if not fill.skip:
-            s2 += float(np.nansum(h * h))
-            count += int(np.isfinite(h).sum())
+            finite = np.isfinite(h)
+            s2 += float(np.dot(h, h)) if finite.all() else float(np.sum(h[finite] ** 2))
+            count += int(finite.sum())
     sq = math.sqrt(s2 / count) if count else math.nan
     return Conditioned(solved, spikes, (int(a), int(b)), full, sq)
 

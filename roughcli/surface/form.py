@@ -163,17 +163,18 @@ class _Scaling:
         return cls(xc, hx, yc, hy, h)
 
 
-def _design(terms, scaling: _Scaling, x, y) -> np.ndarray:
-    """Design matrix (n, p) of the terms at points (x, y) [mm]."""
+def _design(terms, scaling: _Scaling, x, y, out=None) -> np.ndarray:
+    """Design matrix (n, p) of the terms at points (x, y) [mm], written into ``out`` (an
+    (n, p) array, e.g. the leading columns of the QR update's augmented matrix) if given."""
+    out = np.empty((x.size, len(terms))) if out is None else out
     u = (x - scaling.xc) / scaling.hx
     v = (y - scaling.yc) / scaling.hy
-    cols = []
-    for t in terms:
+    for j, t in enumerate(terms):
         if t[0] == "r2":
-            cols.append(((x - scaling.xc) ** 2 + (y - scaling.yc) ** 2) / scaling.h ** 2)
+            out[:, j] = ((x - scaling.xc) ** 2 + (y - scaling.yc) ** 2) / scaling.h ** 2
         else:
-            cols.append(u ** t[1] * v ** t[2])
-    return np.column_stack(cols) if cols else np.zeros((x.size, 0))
+            out[:, j] = u ** t[1] * v ** t[2]
+    return out
 
 
 @dataclass(frozen=True)
@@ -265,8 +266,21 @@ class _StreamingLstsq:
     def add(self, a: np.ndarray, z: np.ndarray) -> None:
         if z.size == 0:
             return
-        aug = np.column_stack([a, z])
-        self.r = np.linalg.qr(np.vstack([self.r, aug]), mode="r")
+        aug = self.augmented(z.size)
+        aug[:, :self.p] = a
+        self.update(aug, z)
+
+    def augmented(self, n: int) -> np.ndarray:
+        """The (n, p + 1) rows of the next update, to fill with [A | z] (:meth:`update`)."""
+        self._aug = np.empty((self.r.shape[0] + n, self.p + 1))
+        self._aug[:self.r.shape[0]] = self.r
+        return self._aug[self.r.shape[0]:]
+
+    def update(self, aug: np.ndarray, z: np.ndarray) -> None:
+        """Fold in the rows from :meth:`augmented`, whose design columns are filled."""
+        aug[:, self.p] = z
+        self.r = np.linalg.qr(self._aug, mode="r")
+        self._aug = None
         self.count += z.size
 
     def solve(self, what: str) -> tuple[np.ndarray, float]:
@@ -352,15 +366,24 @@ def fit_form_blocks(blocks, shape, dx: float, dy: float, kind="plane") -> Form:
         for s in range(0, rows.size, step):
             for c in range(0, width, cstep):
                 m = mask[s:s + step, c:c + cstep]
-                ii, jj = np.nonzero(m)
-                x = x_row[col0 + c + jj]
-                y = rows[s:s + step][ii] * dyv
-                zi = z[s:s + step, c:c + cstep][m]
-                if zi.size:
-                    with np.errstate(over="ignore", invalid="ignore"):  # checked below
-                        zz += float((zi * zi).sum())
-                    max_abs = max(max_abs, float(np.abs(zi).max()))
-                lsq.add(_design(terms, scaling, x, y), zi)
+                zb = z[s:s + step, c:c + cstep]
+                if m.all():  # every point valid (the usual case): no index arrays
+                    x = np.tile(x_row[col0 + c:col0 + c + m.shape[1]], m.shape[0])
+                    y = np.repeat(rows[s:s + step] * dyv, m.shape[1])
+                    zi = zb.ravel()
+                else:
+                    ii, jj = np.nonzero(m)
+                    x = x_row[col0 + c + jj]
+                    y = rows[s:s + step][ii] * dyv
+                    zi = zb[m]
+                if not zi.size:
+                    continue
+                with np.errstate(over="ignore", invalid="ignore"):  # checked below
+                    zz += float(np.dot(zi, zi))
+                max_abs = max(max_abs, float(np.abs(zi).max()))
+                aug = lsq.augmented(zi.size)
+                _design(terms, scaling, x, y, out=aug[:, :len(terms)])
+                lsq.update(aug, zi)
     if not math.isfinite(zz):
         raise InputFormatError(
             f"heights up to {max_abs:.3g} mm: their squares overflow float64 (the form fit, Sq "

@@ -32,7 +32,7 @@ import numpy as np
 from roughcli.errors import InvalidPointsError, ParameterError
 
 __all__ = ["MissingPolicy", "MissingResult", "fill_missing", "runs_of_invalid",
-           "DEFAULT_MAX_GAP", "DEFAULT_MAX_INVALID_FRACTION"]
+           "DEFAULT_MAX_GAP", "DEFAULT_MAX_INVALID_FRACTION", "check_missing_options"]
 
 DEFAULT_MAX_GAP = 5  # points
 DEFAULT_MAX_INVALID_FRACTION = 0.5
@@ -84,6 +84,23 @@ def runs_of_invalid(invalid: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), stops.tolist()))
 
 
+def check_missing_options(policy, max_gap: int = DEFAULT_MAX_GAP,
+                          max_invalid_fraction: float = DEFAULT_MAX_INVALID_FRACTION) -> str:
+    """The policy's name; raises ParameterError on an unknown policy or a bad bound."""
+    policy = policy.value if isinstance(policy, Enum) else str(policy)
+    if policy not in {p.value for p in MissingPolicy}:
+        raise ParameterError(
+            f"`missing` must be one of interpolate, error, drop, got {policy!r}"
+        )
+    if isinstance(max_gap, bool) or not isinstance(max_gap, (int, np.integer)) or max_gap < 0:
+        raise ParameterError(f"`max_gap` must be a non-negative number of points, got {max_gap!r}")
+    if not (0.0 <= max_invalid_fraction <= 1.0):
+        raise ParameterError(
+            f"`max_invalid_fraction` must be in [0, 1], got {max_invalid_fraction!r}"
+        )
+    return policy
+
+
 def fill_missing(
     heights,
     valid=None,
@@ -116,17 +133,7 @@ def fill_missing(
     -------
     MissingResult
     """
-    policy = policy.value if isinstance(policy, Enum) else str(policy)
-    if policy not in {p.value for p in MissingPolicy}:
-        raise ParameterError(
-            f"`missing` must be one of interpolate, error, drop, got {policy!r}"
-        )
-    if isinstance(max_gap, bool) or not isinstance(max_gap, (int, np.integer)) or max_gap < 0:
-        raise ParameterError(f"`max_gap` must be a non-negative number of points, got {max_gap!r}")
-    if not (0.0 <= max_invalid_fraction <= 1.0):
-        raise ParameterError(
-            f"`max_invalid_fraction` must be in [0, 1], got {max_invalid_fraction!r}"
-        )
+    policy = check_missing_options(policy, max_gap, max_invalid_fraction)
     z = np.array(heights, dtype=float).ravel()
     invalid = ~np.isfinite(z)
     if valid is not None:
