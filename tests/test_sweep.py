@@ -345,6 +345,33 @@ def test_liner_plot_renders(liner_sweep, tmp_path):
     assert res.exit_code == 2 and "sweep file" in res.output
 
 
+@pytest.mark.parametrize("areal", [False, True])
+def test_plot_of_a_sweep_without_contact(tmp_path, areal):
+    """Every step apart (approaches below the highest asperity): the plot is written, its
+    log panels say why they are empty, and the force panel shows the steps at F = 0
+    (matplotlib raised 'Data cannot be log-scaled' while saving, a traceback)."""
+    from roughcli.cli import app
+    from roughcli.plots.curves import curves_figure
+
+    liner = REPO_SAMPLE / "sample_data" / "liner.h5"
+    config = REPO_SAMPLE / "configs" / "paper-liner.toml"
+    out = tmp_path / "apart.nc"
+    args = ["sweep", str(liner), "--config", str(config), "--approaches", "0.002,0.0015",
+            "-o", str(out), "-q"] + (["--areal"] if areal else ["--sections", "0,0.4"])
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    with xr.open_dataset(out, engine="h5netcdf") as ds:
+        assert (ds["force"].values == 0).all()
+        fig = curves_figure(ds.load())
+    empty = [ax for ax in fig.axes if any("nothing to show" in t.get_text() for t in ax.texts)]
+    assert [ax.get_title() for ax in empty] == [
+        ax.get_title() for ax in fig.axes if "approach" not in ax.get_xlabel()]
+    png = tmp_path / "apart.png"
+    res = runner.invoke(app, ["plot", str(out), "-o", str(png), "-q"])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 @pytest.mark.parametrize("n_contact", [40, 1800])  # the dense path and the PCG path
 def test_frozen_set_stiffness_against_a_dense_solve(n_contact):
     from roughcli.contact.kernel import InfluenceOperator

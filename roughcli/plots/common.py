@@ -153,6 +153,25 @@ def display_length(values_mm) -> tuple[float, str]:
     return 1e6, "nm"
 
 
+def mark_empty_log_panels(axes, what: str) -> None:
+    """Give a log panel with no point to show (a sweep whose steps all have F = 0) linear
+    axes and a note saying why it is empty: matplotlib cannot draw a log axis whose
+    autoscaled limits include zero (it raises while the figure is saved)."""
+    for ax in axes:
+        if "log" not in (ax.get_xscale(), ax.get_yscale()):
+            continue
+        if any(len(line.get_xdata()) for line in ax.lines):
+            continue
+        ax.set_xscale("linear")
+        ax.set_yscale("linear")
+        ax.set_xlim(0.0, 1.0)
+        ax.set_ylim(0.0, 1.0)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, f"nothing to show:\n{what}", ha="center", va="center",
+                transform=ax.transAxes, color="0.4")
+
+
 def new_figure(width, height):
     """A constrained-layout Figure of ``width`` x ``height`` inches, outside pyplot."""
     from matplotlib.figure import Figure

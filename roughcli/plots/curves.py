@@ -71,7 +71,7 @@ def curves_figure(ds):
     """
     from matplotlib.figure import Figure
 
-    from roughcli.plots.common import display_length
+    from roughcli.plots.common import display_length, mark_empty_log_panels
 
     if "step" not in ds.sizes:
         raise InputFormatError("not a sweep result (no step dimension): give a file written "
@@ -149,6 +149,7 @@ def curves_figure(ds):
     _note_hidden(ax_a, zero + no_contact, "F = 0 or no contact")
     _note_hidden(ax_g, zero, "F = 0")
     _note_hidden(ax_k, zero, "F = 0")
+    mark_empty_log_panels((ax_a, ax_g, ax_k), "no step of the sweep has contact (F > 0)")
     for ax in (ax_a, ax_g, ax_f, ax_k):
         ax.grid(True, which="both", alpha=0.3)
     handles, labels = ax_a.get_legend_handles_labels()
@@ -167,7 +168,7 @@ def _areal_curves(ds, fig, axes):
     """The four panels of an areal sweep: one line for the map, loads as mean pressures."""
     from pathlib import Path
 
-    from roughcli.plots.common import display_length
+    from roughcli.plots.common import display_length, mark_empty_log_panels
 
     ax_a, ax_g, ax_f, ax_k = axes
     e_star = 0.5 * float(ds.attrs.get("contact_modulus_MPa", math.nan))
@@ -211,6 +212,7 @@ def _areal_curves(ds, fig, axes):
     _note_hidden(ax_a, zero + int((ok & ~(frac > 0)).sum()), "pbar = 0 or no contact")
     _note_hidden(ax_g, zero, "pbar = 0")
     _note_hidden(ax_k, zero, "pbar = 0")
+    mark_empty_log_panels((ax_a, ax_g, ax_k), "no step of the sweep has contact (pbar > 0)")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
     handles, labels = ax_a.get_legend_handles_labels()
