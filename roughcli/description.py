@@ -303,12 +303,17 @@ class Solver:
     memory_budget: float = param(
         2048.0, "MiB", "Refuse a request whose solve would need more than this many MiB (the "
         "chosen sections held together, or the whole map with --areal; default: 2048).",
+        cli_help={"batch": "Refuse a file whose solve would need more than this many MiB (its "
+                           "chosen sections, or its whole map with --areal; default: 2048). "
+                           "Each file is checked alone: with --workers N, up to N files are "
+                           "solved at once."},
         attr="memory_budget_MiB")
 
     def __post_init__(self):
         budget = self.memory_budget
         if not (math.isfinite(budget) and budget > 0):
-            raise ParameterError(f"--memory-budget = {budget!r} MiB must be a positive size")
+            raise ParameterError(f"--memory-budget = {budget!r} MiB must be a positive, finite "
+                                 f"size in MiB, e.g. 8000")
         _choice(self, "name", "solver.name = {value!r}: use fast or clarabel")
         if not (0 < self.tol < 1):
             raise ParameterError(f"--tol = {self.tol!r} must lie in (0, 1)")

@@ -23,7 +23,7 @@ from typer.testing import CliRunner
 import roughcli.cli.batch  # noqa: F401  (registers `batch`)
 from roughcli.cli import app
 from roughcli.config import build_config
-from roughcli.errors import ConfigError
+from roughcli.errors import ConfigError, ParameterError
 from roughcli.io.output import write_netcdf
 from roughcli.runs.areal import prepare_areal, run_areal
 from roughcli.runs.areal_sweep import run_areal_sweep
@@ -209,6 +209,23 @@ def test_resume_with_other_steps_or_a_section_batch_is_refused(swept, maps, cfg,
         run_areal_batch(maps, cfg, mean_pressures=PRESSURES, resume_from=sections)
 
 
+FIELDS_REFUSED = ("roughcontact: error: batch --areal writes each map's results, not its "
+                  "fields (the maps may differ in shape): drop --fields (output.fields), or run "
+                  "solve --areal --fields on one file at a time")
+
+
+def test_fields_are_refused_not_dropped(maps, cfg_p, tmp_path):
+    """--fields (or output.fields) with batch --areal: one line, exit 2, nothing written
+    (it was accepted and the file had no field)."""
+    out = tmp_path / "f.nc"
+    res = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", "5",
+                              "--fields", "-o", str(out)])
+    assert res.exit_code == 2 and stderr_of(res).strip() == FIELDS_REFUSED
+    assert not out.exists()
+    with pytest.raises(ParameterError, match=r"drop --fields \(output\.fields\)"):
+        run_areal_batch(maps, cfg_p.with_values(output__fields=True), workers=1)
+
+
 # --- Dask ------------------------------------------------------------------------------------
 
 
@@ -237,8 +254,11 @@ def _free_port():
 
 
 @pytest.mark.slow
-def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path):
-    """docs/batch.md's recipe: `dask scheduler` + `dask worker` on loopback, `--dask tcp://...`."""
+def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path, monkeypatch):
+    """docs/batch.md's recipe: `dask scheduler` + `dask worker` on loopback, `--dask tcp://...`.
+    The workers run in another folder and the inputs are named relative to this one (the
+    workers read them by absolute path: a relative name failed there as "does not
+    exist"), for an areal and a section batch."""
     pytest.importorskip("distributed")
     dask_cli = shutil.which("dask", path=os.path.dirname(sys.executable))
     if dask_cli is None:
@@ -250,10 +270,12 @@ def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path):
                                "--no-dashboard"], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, env=env)]
     try:
+        elsewhere = tmp_path / "worker"
+        elsewhere.mkdir()
         procs.append(subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2",
                                        "--nthreads", "1", "--no-dashboard"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                      env=env))
+                                      env=env, cwd=elsewhere))
         import distributed
 
         deadline = time.monotonic() + 60
@@ -262,16 +284,24 @@ def test_cli_on_a_real_scheduler_and_worker(swept, maps, tmp_path):
                 assert time.monotonic() < deadline, "the dask workers did not start"
                 time.sleep(0.2)
         out = tmp_path / "cluster.nc"
-        r = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressures",
+        monkeypatch.chdir(maps[0].parent)
+        names = [p.name for p in maps]
+        r = runner.invoke(app, ["batch", "--areal", *names, "--mean-pressures",
                                 "1,5,20", "--dask", address, "-o", str(out), "-q"])
         assert r.exit_code == 0, r.output
         ds = load_batch(out)
+        assert [str(n) for n in ds["file"].values] == names  # as given
         fresh = tmp_path / "fresh.nc"
         write_netcdf(swept, fresh, overwrite=False)
         fresh_ds = load_batch(fresh)
         for k in ("history", "per_file_attributes"):
             ds.attrs.pop(k), fresh_ds.attrs.pop(k)
-        _assert_same(ds, fresh_ds)
+        _assert_same(ds.drop_vars("file"), fresh_ds.drop_vars("file"))
+        sections = tmp_path / "sections.nc"
+        r = runner.invoke(app, ["batch", *names, "--every", "32", "--dask", address,
+                                "-o", str(sections), "-q"])
+        assert r.exit_code == 0, r.output
+        assert list(load_batch(sections)["file_status"].values) == ["ok"] * len(names)
     finally:
         for p in reversed(procs):
             p.terminate()

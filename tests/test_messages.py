@@ -90,6 +90,8 @@ def test_every_bad_value_of_every_option_is_one_roughcontact_line(cli, tmp_path,
     (["--modulus1", "0"], "--modulus1 = 0.0 Pa is not a positive Young's modulus (give it in Pa, "
                           "e.g. 210e9 for steel)"),
     (["--bogus", "1"], "no such option: --bogus (see roughcontact solve -h)"),
+    (["--memory-budget", "inf"], "--memory-budget = inf MiB must be a positive, finite size in "
+                                 "MiB, e.g. 8000"),
     (["--length-unit", "abc"], "unknown --length-unit 'abc': use one of m, mm, um (or µm), nm"),
     (["--config", "."], "--config '.' is a folder: give a TOML file (e.g. configs/default.toml)"),
 ])

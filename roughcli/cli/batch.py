@@ -103,6 +103,10 @@ def batch(
             sweep_steps = {option[2:].replace("-", "_"): parse_steps(text, option)}
         except typer.BadParameter as exc:
             fail(str(exc))
+    if areal and fields:
+        from roughcli.runs.batch_areal import AREAL_BATCH_FIELDS
+
+        fail(AREAL_BATCH_FIELDS)
     if resume and overwrite:
         fail("give only one of --resume (add to the output) and --overwrite (start it anew)")
     if workers is not None and workers < 1:

@@ -51,7 +51,7 @@ from roughcli.runs.batch_dataset import (
     resume_plan,
 )
 from roughcli.runs.executors import executor_target, get_executor, require_dask
-from roughcli.runs.inputs import expand_inputs
+from roughcli.runs.inputs import expand_inputs, for_workers, worker_path
 
 __all__ = ["DEFAULT_SECTION_CHUNK", "expand_inputs", "run_batch", "load_batch", "require_dask",
            "combine_records", "FileRecord", "BatchProgress"]
@@ -145,17 +145,19 @@ def _solve_rows(prep, rows):
     return solve_sections(replace(prep, rows=np.asarray(rows, dtype=np.int64)), workers=1)
 
 
-def _first_part(name: str, cfg: RunConfig, chunk: int, command_line: str):
+def _first_part(name: str, cfg: RunConfig, chunk: int, command_line: str,
+                read_from: str | None = None):
     """Task: read and prepare a file, solve its first ``chunk`` sections.
 
     Returns (record, remaining rows). A file that cannot be read or solved comes back as
-    an ``error`` record, not as an exception.
+    an ``error`` record, not as an exception. ``read_from``: where the worker reads the
+    file named ``name`` (:func:`roughcli.runs.inputs.worker_path`).
     """
     from roughcli.contact.gap import section_x
     from roughcli.runs.pipeline import run_attrs
     from roughcli.runs.sweep import sweep_attrs, sweep_of
 
-    path = Path(name)
+    path = Path(read_from or name)
     try:
         prep = _prepare_cached(path, cfg)
         rows = [int(k) for k in prep.rows]
@@ -170,9 +172,9 @@ def _first_part(name: str, cfg: RunConfig, chunk: int, command_line: str):
     return record, rows[chunk:]
 
 
-def _more_part(name: str, cfg: RunConfig, rows: list[int]):
+def _more_part(name: str, cfg: RunConfig, rows: list[int], read_from: str | None = None):
     """Task: solve more sections of a file already read by :func:`_first_part`."""
-    return _solve_rows(_prepare_cached(Path(name), cfg), rows)
+    return _solve_rows(_prepare_cached(Path(read_from or name), cfg), rows)
 
 
 # --- the batch ---------------------------------------------------------------------------
@@ -287,11 +289,13 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
     else:
         backend = get_executor("dask", workers, dask=dask_target)
 
+    task_cfg = for_workers(cfg, kind)
     pending = {}  # future -> (file index, "first"|"more", chunk number)
     partial: dict[int, dict] = {}  # file index -> {"record", "chunks": {n: sections}, "left"}
     try:
         for i in todo:
-            f = backend.submit(_first_part, plan[i][0], cfg, section_chunk, command_line)
+            f = backend.submit(_first_part, plan[i][0], task_cfg, section_chunk, command_line,
+                               worker_path(plan[i][0], kind))
             pending[f] = (i, "first", 0)
         while pending:
             for f in backend.wait_first(list(pending)):
@@ -323,7 +327,8 @@ def run_batch(inputs, cfg: RunConfig, *, executor="local", workers: int | None =
                     partial[i] = {"record": record, "chunks": {}, "left": len(chunks),
                                   "rows": dict(enumerate(chunks, 1))}
                     for c, rows in enumerate(chunks, 1):
-                        g = backend.submit(_more_part, name, cfg, rows)
+                        g = backend.submit(_more_part, name, task_cfg, rows,
+                                           worker_path(name, kind))
                         pending[g] = (i, "more", c)
                 else:
                     state = partial[i]

@@ -47,9 +47,10 @@ from roughcli.runs.batch_dataset import (
     split_run_attrs,
 )
 from roughcli.runs.executors import executor_target, get_executor
+from roughcli.runs.inputs import for_workers, worker_path
 from roughcli.runs.pipeline import default_workers
 
-__all__ = ["ArealFileRecord", "run_areal_batch", "areal_sweep_of", "with_areal_sweep"]
+__all__ = ["AREAL_BATCH_FIELDS", "ArealFileRecord", "run_areal_batch", "areal_sweep_of", "with_areal_sweep"]
 
 # Global attributes that belong to the batch, not to a file's run.
 _BATCH_ATTRS = ("history", "batch_config", "per_file_attributes", "batch_layout", "title",
@@ -126,14 +127,16 @@ def _build_scalars_dataset(scalars: dict):
 
 
 def _areal_task(name: str, cfg: RunConfig, command_line: str,
-                threads: int = 1) -> ArealFileRecord:
+                threads: int = 1, read_from: str | None = None) -> ArealFileRecord:
     """Task: one file's ``solve --areal`` or ``sweep --areal``; an error record if it fails.
 
-    ``threads``: of its FFT products (the cores left to each of the batch's processes)."""
+    ``threads``: of its FFT products (the cores left to each of the batch's processes).
+    ``read_from``: where the worker reads the file named ``name`` (an absolute path for a
+    Dask worker, whose working folder is its own)."""
     from roughcli.runs.areal import prepare_areal, run_areal
     from roughcli.runs.areal_sweep import prepare_areal_sweep, run_areal_sweep
 
-    path = Path(name)
+    path = Path(read_from or name)
     base = cfg.with_values(sections__positions=None, sections__every=None, sections__all=False)
     sweep = areal_sweep_of(cfg)
     try:
@@ -308,6 +311,11 @@ def _load_previous(resume_from, cfg: RunConfig):
     return previous
 
 
+AREAL_BATCH_FIELDS = ("batch --areal writes each map's results, not its fields (the maps may "
+                      "differ in shape): drop --fields (output.fields), or run solve --areal --fields on one "
+                      "file at a time")
+
+
 def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 1,
                     resume_from=None, command_line: str | None = None, on_file_done=None,
                     mean_pressures=None, approaches=None):
@@ -344,6 +352,8 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     On an interruption the finished files (with ``resume_from``'s) are attached to the
     exception as ``partial_dataset`` (None if none finished), as for the section batch.
     """
+    if cfg.output.fields:  # the maps may differ in shape: one dataset holds no fields
+        raise ParameterError(AREAL_BATCH_FIELDS)
     if mean_pressures is not None or approaches is not None:
         from roughcli.runs.areal_sweep import check_areal_steps
 
@@ -373,10 +383,12 @@ def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 
     # sets how many run at once)
     threads = (max(1, default_workers() // max(1, min(workers, len(todo))))
                if kind == "local" else 1)
+    task_cfg = for_workers(cfg, kind)
     pending = {}
     try:
         for i in todo:
-            pending[backend.submit(_areal_task, names[i], cfg, command_line, threads)] = i
+            pending[backend.submit(_areal_task, names[i], task_cfg, command_line, threads,
+                                   worker_path(names[i], kind))] = i
         while pending:
             for f in backend.wait_first(list(pending)):
                 finish(pending.pop(f), f.result())

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from roughcli.errors import InputFileError, InputFormatError
 
-__all__ = ["expand_inputs"]
+__all__ = ["expand_inputs", "worker_path", "for_workers"]
 
 
 def _expand_one(arg: str, where: str = "") -> list[Path]:
@@ -73,3 +73,20 @@ def expand_inputs(args) -> list[Path]:
     if not unique:
         raise InputFileError("no input files: give paths, globs or @list.txt")
     return unique
+
+
+def worker_path(name: str, kind: str) -> str | None:
+    """Where a batch task reads the input ``name``: None (the name itself) on the local
+    pool, which shares this process's working folder; the absolute path for Dask, whose
+    workers run in their own folders (a relative name failed there as "does not
+    exist")."""
+    return None if kind == "local" else os.path.abspath(name)
+
+
+def for_workers(cfg, kind: str):
+    """``cfg`` as a batch's tasks get it: for Dask, the counter-face file
+    (``body2.surface``) as an absolute path, like the inputs (:func:`worker_path`)."""
+    surface = cfg.body2.surface
+    if kind == "local" or surface is None or os.path.isabs(surface):
+        return cfg
+    return cfg.with_values(body2__surface=os.path.abspath(surface))
