@@ -311,6 +311,17 @@ def test_matches_clarabel_on_dense_k(n, seed, control, cap):
         assert np.all(e[plastic] <= thr)
 
 
+def test_full_contact_of_a_map_says_map():
+    """A flat map pressed into full contact (displacement control): status 2, worded for
+    a map (it said "over the whole section")."""
+    from roughcli.solvers import FULL_CONTACT
+
+    op = ArealOperator(8, 8, 0.01, 0.01, E_PRIME)
+    sol = solve_areal(op, np.zeros((8, 8)), g0=-1e-4)
+    assert sol.status == FULL_CONTACT and sol.contact.all()
+    assert sol.message == "full contact over the whole map"
+
+
 def test_hardness_refuses_force_beyond_cap():
     op = ArealOperator(8, 8, 0.01, 0.01, E_PRIME)
     with pytest.raises(ParameterError, match="exceeds hardness x map area"):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import SAMPLE_DATA, solve
+from conftest import SAMPLE_DATA, solve, stderr_of
 from typer.testing import CliRunner
 
 from roughcli.cli import app
@@ -126,3 +126,18 @@ def test_areal_hardness_caps_the_map(tmp_path, small_map_h5):
     np.testing.assert_array_equal(high["contact"].values, elastic["contact"].values)
     np.testing.assert_allclose(high["pressure"].values, elastic["pressure"].values,
                                atol=1e-6 * peak)
+
+
+@pytest.mark.parametrize("pbar", ["2500", "2600"])
+def test_areal_mean_pressure_at_or_above_the_hardness_is_refused(tmp_path, small_map_h5, pbar):
+    """solve --areal as sweep --areal: a mean pressure must stay below the hardness (at it
+    the map is fully plastic; above it was refused as "`force` ... N exceeds hardness x map
+    area", at it accepted with a section's full-contact message)."""
+    out = tmp_path / "x.nc"
+    r = runner.invoke(app, ["solve", str(small_map_h5), "--areal", "--mean-pressure", pbar,
+                            "--hardness", "2500", "-o", str(out)])
+    assert r.exit_code == 2
+    assert stderr_of(r) == (f"roughcontact: error: --mean-pressure {pbar} MPa must stay below "
+                            f"the hardness 2500 MPa (a fully plastic map carries no more): "
+                            f"lower --mean-pressure or raise --hardness\n")
+    assert not out.exists()

@@ -155,8 +155,9 @@ class ArealResult:
                 codes = sorted(STATUS_MESSAGES)
                 attrs = _attrs(name) | {
                     "flag_values": np.array(codes, dtype=np.int32),
-                    "flag_meanings": " ".join(STATUS_MESSAGES[c].split(":")[0].replace(" ", "_")
-                                              for c in codes)}
+                    "flag_meanings": " ".join(
+                        STATUS_MESSAGES[c].split(":")[0].replace("section", "map")
+                        .replace(" ", "_") for c in codes)}
                 data_vars[name] = ((), np.int32(value), attrs)
             elif name == "iterations":
                 data_vars[name] = ((), np.int64(value), _attrs(name))

@@ -174,6 +174,13 @@ def _check_loading(cfg: RunConfig) -> None:
     if cfg.loading.boundary == "periodic" and cfg.loading.mean_pressure is None:
         raise ParameterError("a periodic areal map has no mean mode, so g0 cannot be prescribed: "
                              "give --mean-pressure (load control) with --boundary periodic")
+    mean_p, hardness = cfg.loading.mean_pressure, cfg.body1.hardness
+    if mean_p is not None and hardness is not None and mean_p >= hardness:
+        # as sweep --areal: at the hardness the whole map is plastic, above it no
+        # pressure field carries the load
+        raise ParameterError(
+            f"--mean-pressure {mean_p:.6g} MPa must stay below the hardness {hardness:.6g} MPa "
+            f"(a fully plastic map carries no more): lower --mean-pressure or raise --hardness")
 
 
 def _shape_up_front(path: Path, cfg: RunConfig):

@@ -55,6 +55,8 @@ STATUS_MESSAGES = {
     INTERNAL_ERROR: "internal error: a bug in roughcontact, rerun with --debug and report it",
 }
 SUCCESS_STATUSES = frozenset({CONVERGED, NO_CONTACT, FULL_CONTACT})
+#: The areal mode's FULL_CONTACT message (a map, not a section).
+AREAL_FULL_CONTACT = "full contact over the whole map"
 
 
 class SolverBreakdown(RuntimeError):
@@ -251,6 +253,8 @@ def check_solution(
         else:
             status = CONVERGED
         message = STATUS_MESSAGES[status]
+        if status == FULL_CONTACT and contact.ndim == 2:  # the areal mode
+            message = AREAL_FULL_CONTACT
         if backend.message:  # a converged backend's note (e.g. a fallback it took)
             message = f"{message} ({backend.message})"
     return ContactSolution(
