@@ -500,6 +500,17 @@ def test_max_iter_bounds_the_whole_solve(control, hardness, monkeypatch):
     # 2 per iteration, the start's product, the last fresh test, the post-check, and
     # under a cap the all-plastic bound of the load search
     assert len(products) <= 2 * 3 + 4
+    if hardness is not None and control == "load":
+        # the load search's last solve stops with the budget its earlier stages left: the
+        # message says so (it read "stopped after 4 steps (... max_iter = 15 was reached)")
+        late = solve_areal(op, gap, hardness=hardness, max_iter=15, **kw)
+        assert late.status == NOT_CONVERGED and late.iterations == 15
+        import re
+
+        m = re.search(r"Polonsky-Keer stopped after (\d+) steps \(the whole solve's iteration "
+                      r"limit max_iter = 15 was reached: (\d+) iterations went to its earlier "
+                      r"stages\)", late.message)
+        assert m and int(m[1]) + int(m[2]) == 15 and int(m[2]) > 0, late.message
 
 
 @pytest.mark.slow

@@ -108,7 +108,12 @@ def _scale(g: np.ndarray) -> float:
     return depth if depth > 0 else max(float(np.max(g) - np.min(g)), np.finfo(float).tiny)
 
 
-def _spent(max_iter: int) -> str:
+def _spent(max_iter: int, earlier: int = 0) -> str:
+    """Why a stage stopped at the limit; ``earlier``: what the solve's earlier stages used
+    of it (the limit bounds the whole solve, so a stage can stop after 0 steps)."""
+    if earlier > 0:
+        return (f"the whole solve's iteration limit max_iter = {max_iter} was reached: "
+                f"{earlier} iterations went to its earlier stages")
     return f"the iteration limit max_iter = {max_iter} was reached"
 
 
@@ -429,7 +434,7 @@ class ArealBackend:
         for update in range(1, _PDAS_MAX + 1):
             if self.left <= 0:
                 return StageResult(p, g0, False, self.used - start, (
-                    f"stopped after {update - 1} set updates ({_spent(self.max_iter)}) "
+                    f"stopped after {update - 1} set updates ({_spent(self.max_iter, start)}) "
                     f"with a residual gap of {worst:.3g} mm above the tolerance "
                     f"{thr:.3g} mm"))
             self.left -= 1  # a set update counts one, each of its CG steps one more
@@ -787,7 +792,7 @@ class _PolonskyKeerRun:
             if self.accept():
                 return StageResult(self.p.reshape(self.shape), self.g0, True, steps)
         why = ("no node can move" if stuck else
-               f"no progress in {_STALL} steps" if stalled else _spent(backend.max_iter))
+               f"no progress in {_STALL} steps" if stalled else _spent(backend.max_iter, backend.used - steps))
         msg = (f"Polonsky-Keer stopped after {steps} steps ({why}) with a residual gap of "
                f"{self.worst:.3g} mm above the tolerance {self.thr:.3g} mm")
         return StageResult(self.p.reshape(self.shape), float(self.g0), False, steps, msg)
