@@ -321,6 +321,19 @@ def test_dask_server_that_is_not_a_scheduler(tmp_path, small, kind):
     assert listing(tmp_path) == ["map.h5"]
 
 
+def test_dask_address_without_a_port_is_named_as_such(tmp_path, small):
+    """`--dask bogus` fails at once on the address, not as a scheduler that did not answer
+    "within 10 s" (it failed in 0.7 s with that message)."""
+    pytest.importorskip("distributed", reason="the dask extra")
+    run = roughcontact("batch", small, "-o", "out.nc", "--dask", "bogus", "--sections", "0",
+                       "--quiet", cwd=tmp_path)
+    assert run.code == 2
+    assert run.err == ("roughcontact: error: --dask 'bogus' is not a scheduler address "
+                       "(missing port number in address 'bogus'): give tcp://HOST:PORT, "
+                       "e.g. tcp://127.0.0.1:8786, or --dask local\n")
+    assert listing(tmp_path) == ["map.h5"]
+
+
 # --- 3. memory: archives checked against declared sizes while inflating -------------------
 
 MEMORY_BOUND_MB = 400  # the CLI with numpy/xarray/h5py loaded takes ~100-150 MB

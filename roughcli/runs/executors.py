@@ -243,7 +243,10 @@ def _connect(distributed, target: str):
     if isinstance(exc, MemoryError):
         raise ParameterError(f"--dask {target!r} answered, but not as a Dask scheduler (another "
                              f"protocol, e.g. HTTP): check the address and port; {hint}")
-    if isinstance(exc, (OSError, TimeoutError, ValueError)):
+    if isinstance(exc, ValueError):  # distributed parses the address before connecting
+        raise ParameterError(f"--dask {target!r} is not a scheduler address ({exc}): give "
+                             f"tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786, or --dask local")
+    if isinstance(exc, (OSError, TimeoutError)):
         raise ParameterError(f"--dask {target!r}: no Dask scheduler answered within "
                              f"{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); {hint}")
     if exc is not None:
