@@ -209,6 +209,23 @@ def test_resume_with_other_steps_or_a_section_batch_is_refused(swept, maps, cfg,
         run_areal_batch(maps, cfg, mean_pressures=PRESSURES, resume_from=sections)
 
 
+def test_resume_says_what_it_kept(maps, tmp_path):
+    """--resume prints how many files it kept from the output and how many it solved (it
+    said nothing); --quiet keeps it quiet."""
+    out = tmp_path / "r.nc"
+    first = runner.invoke(app, ["batch", "--areal", str(maps[0]), "--mean-pressure", "5",
+                                "-o", str(out), "-q"])
+    assert first.exit_code == 0, first.output
+    again = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", "5",
+                                "-o", str(out), "--resume"])
+    assert again.exit_code == 0, again.output
+    assert (f"--resume: 1 of {len(maps)} files kept from {out} (finished there, input "
+            f"unchanged), {len(maps) - 1} solved now") in stderr_of(again)
+    quiet = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", "5",
+                                "-o", str(out), "--resume", "-q"])
+    assert quiet.exit_code == 0 and stderr_of(quiet) == ""
+
+
 FIELDS_REFUSED = ("roughcontact: error: batch --areal writes each map's results, not its "
                   "fields (the maps may differ in shape): drop --fields (output.fields), or run "
                   "solve --areal --fields on one file at a time")

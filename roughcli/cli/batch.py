@@ -126,7 +126,7 @@ def batch(
     executor = "local" if dask is None else ("dask-local" if dask == "local" else dask)
 
     console = stderr_console()
-    done = [0]
+    done, kept = [0], [0]
     total = len(paths)
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     kwargs = dict(executor=executor, workers=workers, resume_from=output if resume else None,
@@ -149,9 +149,9 @@ def batch(
         with progress_callback(console, what, None if not areal else total * max(steps, 1),
                                quiet, [0]) as callback:
             if areal:
-                callbacks = {"on_file_done": _counting_maps(callback, done, steps)}
+                callbacks = {"on_file_done": _counting_maps(callback, done, kept, steps)}
             else:
-                callbacks = {"on_file_done": _counting_files(done),
+                callbacks = {"on_file_done": _counting_files(done, kept),
                              "on_progress": _counting_sections(callback)}
             ds = guarded(debug, run_batch_, paths, cfg, **callbacks, **kwargs)
             solved[0] = ds  # here: a signal while the progress bar is taken down keeps it
@@ -186,6 +186,9 @@ def batch(
              f"run the same command with --resume to do the rest", code)
 
     wrote(written)
+    if resume and not quiet:
+        console.print(f"--resume: {kept[0]} of {total} files kept from {output} (finished "
+                      f"there, input unchanged), {total - kept[0]} solved now", markup=False)
     if areal and fmt != OutputFormat.table:  # the rows of `summary -f csv|json` on stdout
         if "step" in ds.sizes:
             from roughcli.cli.sweep import CurveFormat, print_curves
@@ -330,11 +333,13 @@ def _failures(ds, names):
     return bad_files, bad_sections
 
 
-def _counting_files(done):
+def _counting_files(done, kept):
     """``on_file_done`` that keeps the count of finished files in ``done[0]`` (for the
-    "interrupted after N of M files" line)."""
+    "interrupted after N of M files" line) and of those kept from ``--resume``'s file in
+    ``kept[0]``."""
     def on_file_done(i, n, record):
         done[0] = i
+        kept[0] += record.status == "skipped"
 
     return on_file_done
 
@@ -352,13 +357,15 @@ def _counting_sections(callback):
     return on_progress
 
 
-def _counting_maps(callback, done, steps: int):
+def _counting_maps(callback, done, kept, steps: int):
     """``on_file_done`` of the areal batch: the bar counts maps, or with a sweep the steps
-    (``steps`` per map; a skipped or unreadable map counts its steps too, as done)."""
+    (``steps`` per map; a skipped or unreadable map counts its steps too, as done); kept
+    files as in :func:`_counting_files`."""
     from roughcli.cli._options import ProgressDetail
 
     def on_file_done(i, n, record):
         done[0] = i
+        kept[0] += record.status == "skipped"
         callback(i * max(steps, 1), n * max(steps, 1),
                  ProgressDetail(f"{i} of {n} maps" if steps else ""))
 
