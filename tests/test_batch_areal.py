@@ -202,6 +202,12 @@ def test_resume_with_other_steps_or_a_section_batch_is_refused(swept, maps, cfg,
     with pytest.raises(ConfigError, match=r"is an areal batch \(batch --areal\): resume it "
                                           r"with --areal"):
         run_batch(maps, cfg.with_values(sections__every=16), workers=1, resume_from=out)
+    with pytest.raises(ConfigError, match=r"^--resume: '.*s\.nc' is an areal sweep batch and "
+                                          r"this run is an areal solve: resume it with the same "
+                                          r"--mean-pressures or --approaches as it was made "
+                                          r"with, or write to a new -o file$"):
+        run_areal_batch(maps, cfg.with_values(loading__mean_pressure=PBAR, loading__g0=None),
+                        resume_from=out)
     sections = tmp_path / "sections.nc"
     write_netcdf(run_batch(maps[:1], cfg.with_values(sections__every=32), workers=1),
                  sections, overwrite=False)

@@ -307,13 +307,20 @@ def _load_previous(resume_from, cfg: RunConfig):
     if previous.attrs.get("mode") != "areal":
         raise ConfigError(f"--resume: {where} is a section batch, not an areal one: resume "
                           f"it without --areal, or write to a new -o file")
+    was_sweep, is_sweep = "step" in previous.sizes, areal_sweep_of(cfg) is not None
+    if was_sweep != is_sweep:  # say so, not every config key the two kinds set differently
+        raise ConfigError(
+            f"--resume: {where} is an areal {'sweep' if was_sweep else 'solve'} batch and this "
+            f"run is an areal {'sweep' if is_sweep else 'solve'}: resume it with the same "
+            f"{'--mean-pressures or --approaches' if was_sweep else '--mean-pressure or --g0'} "
+            f"as it was made with, or write to a new -o file")
     check_same_config(previous, cfg, where)
     return previous
 
 
 AREAL_BATCH_FIELDS = ("batch --areal writes each map's results, not its fields (the maps may "
-                      "differ in shape): drop --fields (output.fields), or run solve --areal --fields on one "
-                      "file at a time")
+                      "differ in shape): drop --fields (output.fields), or run solve --areal "
+                      "--fields on one file at a time")
 
 
 def run_areal_batch(inputs, cfg: RunConfig, *, executor="local", workers: int = 1,
