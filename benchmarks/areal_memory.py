@@ -21,6 +21,11 @@ commit's figures; the default is this checkout.
     python benchmarks/areal_memory.py --code /work/main      # the same on main
     python benchmarks/areal_memory.py --one 512 free         # one library solve, this process
     python benchmarks/areal_memory.py --one 8192 free --progress   # with one line per step
+    python benchmarks/areal_memory.py --sweep 1,10,100       # sweep --areal, CLI rows only
+
+``--sweep STEPS`` measures ``roughcontact sweep MAP.h5 --areal --mean-pressures STEPS``
+instead of the solve, against the sweep's estimate (``memory_estimate(..., sweep=True)``);
+the library column is left out.
 """
 
 from __future__ import annotations
@@ -103,10 +108,12 @@ def _env(code: Path) -> dict:
     return env
 
 
-def cli(code: Path, path: Path, boundary: str, out: Path) -> dict:
-    """Peak RSS [MiB] and times of one CLI areal solve in a fresh process."""
-    cmd = ["/usr/bin/time", "-f", "%M %e %U %S", sys.executable, "-m", "roughcli", "solve",
-           str(path), "--areal", "--mean-pressure", "10", "--boundary", boundary,
+def cli(code: Path, path: Path, boundary: str, out: Path, sweep: str | None = None) -> dict:
+    """Peak RSS [MiB] and times of one CLI areal solve (or sweep) in a fresh process."""
+    run = (["solve", str(path), "--areal", "--mean-pressure", "10"] if sweep is None
+           else ["sweep", str(path), "--areal", "--mean-pressures", sweep])
+    cmd = ["/usr/bin/time", "-f", "%M %e %U %S", sys.executable, "-m", "roughcli", *run,
+           "--boundary", boundary,
            "--memory-budget", "1000000", "-o", str(out), "--overwrite", "-q"]
     proc = subprocess.run(cmd, env=_env(code), capture_output=True, text=True, cwd=code)
     last = proc.stderr.strip().splitlines()[-1].split()
@@ -115,9 +122,10 @@ def cli(code: Path, path: Path, boundary: str, out: Path) -> dict:
             "returncode": proc.returncode}
 
 
-def estimate(code: Path, n: int, boundary: str) -> float:
+def estimate(code: Path, n: int, boundary: str, sweep: bool = False) -> float:
     prog = (f"from roughcli.runs.areal import memory_estimate; "
-            f"print(memory_estimate({n}, {n}, {boundary!r}))")
+            f"print(memory_estimate({n}, {n}, {boundary!r}"
+            + (", sweep=True" if sweep else "") + "))")
     out = subprocess.run([sys.executable, "-c", prog], env=_env(code), capture_output=True,
                          text=True, check=True)
     return float(out.stdout)
@@ -132,6 +140,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1, help="scipy.fft threads (library)")
     ap.add_argument("--progress", action="store_true",
                     help="with --one: print every step to stderr")
+    ap.add_argument("--sweep", metavar="STEPS",
+                    help="CLI rows of sweep --areal --mean-pressures STEPS instead of solve")
     ap.add_argument("--one", nargs=2, metavar=("N", "BOUNDARY"),
                     help="one library solve in this process, printed as JSON")
     args = ap.parse_args(argv)
@@ -150,19 +160,23 @@ def main(argv=None) -> int:
             if not args.no_cli:
                 write_map(path, n)
             for boundary in args.boundaries:
-                proc = subprocess.run([sys.executable, __file__, "--one", str(n), boundary,
-                                       "--workers", str(args.workers)], env=_env(code),
-                                      capture_output=True, text=True)
-                if proc.returncode:
-                    print(proc.stderr)
-                    return 1
-                lib = json.loads(proc.stdout.strip().splitlines()[-1])
-                line = (f"{n:>5}^2 {boundary:>8} | {lib['peak_mib']:>7.0f} MiB "
-                        f"{lib['b_per_node']:>6.0f} {lib['cpu_s']:>7.1f} "
-                        f"{lib['iterations']:>5} |")
+                if args.sweep:  # the CLI sweep only
+                    lib = {"message": f"sweep {args.sweep}"}
+                    line = f"{n:>5}^2 {boundary:>8} | {'-':>10} {'-':>6} {'-':>7} {'-':>5} |"
+                else:
+                    proc = subprocess.run([sys.executable, __file__, "--one", str(n), boundary,
+                                           "--workers", str(args.workers)], env=_env(code),
+                                          capture_output=True, text=True)
+                    if proc.returncode:
+                        print(proc.stderr)
+                        return 1
+                    lib = json.loads(proc.stdout.strip().splitlines()[-1])
+                    line = (f"{n:>5}^2 {boundary:>8} | {lib['peak_mib']:>7.0f} MiB "
+                            f"{lib['b_per_node']:>6.0f} {lib['cpu_s']:>7.1f} "
+                            f"{lib['iterations']:>5} |")
                 if not args.no_cli:
-                    c = cli(code, path, boundary, Path(tmp) / "out.nc")
-                    est = estimate(code, n, boundary)
+                    c = cli(code, path, boundary, Path(tmp) / "out.nc", args.sweep)
+                    est = estimate(code, n, boundary, sweep=bool(args.sweep))
                     line += (f" {c['peak_mib']:>4.0f} MiB {est:>4.0f} MiB "
                              f"{est / c['peak_mib']:>8.2f} {c['cpu_s']:>7.1f}")
                     ok &= c["returncode"] == 0

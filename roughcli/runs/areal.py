@@ -24,6 +24,7 @@ Memory. The map is solved whole. :func:`memory_estimate` is
 ``MEMORY_BASE_MIB + MEMORY_BYTES_PER_NODE[boundary] x nx x ny`` (measured peak RSS of a
 CLI solve, see the constants); a map whose estimate exceeds ``solver.memory_budget``
 [MiB] is refused before it is read whole, with the largest square map that would fit.
+A sweep adds what it holds beyond one solve (``SWEEP_BASE_MIB``, ``SWEEP_BYTES_PER_NODE``).
 With flow factors (``sweep --areal --flow-factors``) the flow solve's memory is added
 (:func:`roughcli.lubrication.flow.flow_memory_mib`).
 
@@ -50,7 +51,8 @@ from roughcli.surface.conditioning import filter_map
 from roughcli.surface.heightmap import HeightMap
 from roughcli.surface.sections import SectionChoice, choose_rows
 
-__all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "PreparedAreal", "memory_estimate",
+__all__ = ["MEMORY_BASE_MIB", "MEMORY_BYTES_PER_NODE", "SWEEP_BASE_MIB", "SWEEP_BYTES_PER_NODE",
+           "PreparedAreal", "memory_estimate",
            "largest_square", "check_memory", "prepare_areal", "run_areal",
            "AREAL_EDGE_THRESHOLD", "areal_edge_warning"]
 
@@ -61,14 +63,25 @@ MEMORY_BASE_MIB = 170.0
 #: ``python benchmarks/areal_memory.py --sizes 1024 2048 4096`` (CLI column: a fresh
 #: ``roughcontact solve --areal --mean-pressure 10`` per map; see README "Areal memory").
 MEMORY_BYTES_PER_NODE = {"free": 90.0, "periodic": 90.0}
+#: What an areal sweep (``sweep --areal``, a sweep batch's map) holds beyond one solve:
+#: the previous step's solution and the predicted start, the stiffness solve (its PCG
+#: vectors, or the dense K_AA of up to STIFFNESS_DENSE_MAX nodes) and the contact-law
+#: fits; fitted to the peak RSS of ``python benchmarks/areal_memory.py --sweep 1,10,100``
+#: and ``--sweep 1:100:log12`` at 512^2 to 4096^2 (README "Areal memory").
+SWEEP_BASE_MIB = 100.0
+SWEEP_BYTES_PER_NODE = 84.0
 
 
-def memory_estimate(nx: int, ny: int, boundary: str, flow_factors: bool = False) -> float:
-    """Peak memory of an areal solve [MiB]: MEMORY_BASE_MIB + B[boundary] nx ny / 2^20,
-    plus, with ``flow_factors`` (``sweep --areal --flow-factors``), the flow solve's
+def memory_estimate(nx: int, ny: int, boundary: str, flow_factors: bool = False,
+                    sweep: bool = False) -> float:
+    """Peak memory of an areal solve [MiB]: MEMORY_BASE_MIB + B[boundary] nx ny / 2^20;
+    for a sweep (``sweep``) SWEEP_BASE_MIB + SWEEP_BYTES_PER_NODE nx ny / 2^20 more; plus,
+    with ``flow_factors`` (``sweep --areal --flow-factors``), the flow solve's
     :func:`~roughcli.lubrication.flow.flow_memory_mib` (it runs while the sweep holds the
     areal solve)."""
     need = MEMORY_BASE_MIB + MEMORY_BYTES_PER_NODE[boundary] * nx * ny / 2**20
+    if sweep:
+        need += SWEEP_BASE_MIB + SWEEP_BYTES_PER_NODE * nx * ny / 2**20
     if flow_factors:
         from roughcli.lubrication.flow import flow_memory_mib
 
@@ -76,34 +89,39 @@ def memory_estimate(nx: int, ny: int, boundary: str, flow_factors: bool = False)
     return need
 
 
-def largest_square(budget_mib: float, boundary: str, flow_factors: bool = False) -> int:
+def largest_square(budget_mib: float, boundary: str, flow_factors: bool = False,
+                   sweep: bool = False) -> int:
     """Side n of the largest n x n map whose :func:`memory_estimate` fits ``budget_mib``."""
-    if memory_estimate(1, 1, boundary, flow_factors) > budget_mib:
+    def fits(n):
+        return memory_estimate(n, n, boundary, flow_factors, sweep) <= budget_mib
+
+    if not fits(1):
         return 0
     lo, hi = 1, 2
-    while memory_estimate(hi, hi, boundary, flow_factors) <= budget_mib:
+    while fits(hi):
         lo, hi = hi, 2 * hi
     while hi - lo > 1:  # the estimate grows with n: bisect
         mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if memory_estimate(mid, mid, boundary, flow_factors) <= budget_mib \
-            else (lo, mid)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
     return lo
 
 
 def check_memory(name: str, nx: int, ny: int, boundary: str, budget_mib: float,
-                 flow_factors: bool = False) -> float:
+                 flow_factors: bool = False, sweep: bool = False) -> float:
     """The estimate [MiB]; raises :class:`ParameterError` when it exceeds ``budget_mib``."""
-    need = memory_estimate(nx, ny, boundary, flow_factors)
+    need = memory_estimate(nx, ny, boundary, flow_factors, sweep)
     if need > budget_mib:
-        n = largest_square(budget_mib, boundary, flow_factors)
+        n = largest_square(budget_mib, boundary, flow_factors, sweep)
         what = " with its flow factors" if flow_factors else ""
         fix = (f"crop the map to at most about {n} x {n} points, or raise --memory-budget "
                f"(solver.memory_budget)" if n >= 8 else
-               f"no map fits (the solver alone needs about {MEMORY_BASE_MIB:.0f} MiB); raise "
+               f"no map fits (the solver alone needs about "
+               f"{memory_estimate(0, 0, boundary, flow_factors, sweep):.0f} MiB); raise "
                f"--memory-budget (solver.memory_budget) to at least {math.ceil(need)} MiB "
                f"for this one")
         raise ParameterError(
-            f"{name!r}: an areal solve of the whole {ny} x {nx} map ({boundary} boundary)"
+            f"{name!r}: an areal {'sweep' if sweep else 'solve'} of the whole {ny} x {nx} map "
+            f"({boundary} boundary)"
             f"{what} needs about {need:.0f} MiB, over the memory budget of {budget_mib:.0f} "
             f"MiB: {fix}")
     return need
@@ -198,8 +216,11 @@ def _shape_up_front(path: Path, cfg: RunConfig):
     return read_heightmap(path, options, rows=[]).full_shape
 
 
-def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
+def prepare_areal(path, cfg: RunConfig, *, sweep: bool = False) -> PreparedAreal:
     """Read, level and check everything for an areal solve; raises before any solve.
+
+    ``sweep``: the memory budget is checked against a sweep's estimate
+    (:func:`memory_estimate`), for :func:`roughcli.runs.areal_sweep.prepare_areal_sweep`.
 
     Raises
     ------
@@ -218,7 +239,7 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     flow = bool(cfg.flow.factors)  # the sweep's flow solve runs beside the areal solve
     shape = None if in_memory else _shape_up_front(path, cfg)
     if shape is not None and len(shape) == 2:
-        check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget, flow)
+        check_memory(path.name, int(shape[1]), int(shape[0]), boundary, budget, flow, sweep)
     lambda_c, lambda_s = cfg.input.lambda_c, cfg.input.lambda_s
     ends = cfg.input.filter_ends
     if (lambda_c is not None or lambda_s is not None) and ends == "discard":
@@ -239,7 +260,7 @@ def prepare_areal(path, cfg: RunConfig) -> PreparedAreal:
     if hm.ny < 2:
         raise InputFormatError(f"{path.name!r} is a single profile: the areal mode needs a map "
                                f"of at least 2 rows; drop --areal to solve the profile")
-    need = check_memory(path.name, hm.nx, hm.ny, boundary, budget, flow)
+    need = check_memory(path.name, hm.nx, hm.ny, boundary, budget, flow, sweep)
     skipped = [k for k, m in base.missing.items() if m.skip]
     if skipped:
         raise InputFormatError(

@@ -74,7 +74,7 @@ def prepare_areal_sweep(path, cfg: RunConfig, control: str, steps: np.ndarray) -
     else:
         cfg = cfg.with_values(loading__g0=float(steps[0]), loading__mean_pressure=None,
                               loading__load=None)
-    return prepare_areal(path, cfg)
+    return prepare_areal(path, cfg, sweep=True)
 
 
 def _sweep_attrs(prep: PreparedAreal, control: str, steps: np.ndarray, solver: str,
@@ -165,7 +165,8 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
         op = ArealOperator(hm.nx, hm.ny, hm.dx, hm.dy, prep.base.contact_modulus, prep.boundary)
         x = (np.arange(hm.nx) - (hm.nx - 1) / 2.0) * hm.dx
         y = np.arange(hm.ny) * hm.dy
-        records, sets, flows = [], [], []
+        records, same, flows = [], [], []
+        previous_set = None  # the last step's contact set: only consecutive sets compare
         start = None
         solver_name = "areal"
         if cfg.get("flow.factors"):  # flow factors per step (SPEC Sec. 13)
@@ -192,11 +193,14 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
                     target = float(steps[j + 1]) * (op.area if control == "load" else 1.0)
                     start = predict_areal_start(op, solution, record["stiffness"], response,
                                                 control, target, hardness)
-                sets.append(solution.contact)
+                same.append(previous_set is not None
+                            and np.array_equal(previous_set, solution.contact))
+                previous_set = solution.contact
             else:
                 record["stiffness"] = math.nan
                 start = None  # after a failed step the next starts cold
-                sets.append(None)
+                same.append(False)
+                previous_set = None
             if cfg.get("flow.factors"):
                 flows.append(step_flow_factors(
                     solution, hm.dx, hm.dy, sigma, step=j,
@@ -205,8 +209,7 @@ def run_areal_sweep(path, cfg: RunConfig, *, mean_pressures=None, approaches=Non
             records.append(record)
             if on_step_done:
                 on_step_done(j + 1, steps.size, record)
-    same = [a is not None and b is not None and np.array_equal(a, b)
-            for a, b in zip(sets[:-1], sets[1:], strict=True)]
+    same = same[1:]  # same[j]: step j + 1 has step j's set
     force = [r["force"] for r in records]
     fd = fd_check(force, [r["g0"] for r in records], [r["stiffness"] for r in records], same)
     slope = areal_rms_slope(prep.heights, hm.dx, hm.dy)
