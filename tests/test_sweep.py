@@ -366,6 +366,11 @@ def test_plot_of_a_sweep_without_contact(tmp_path, areal):
     empty = [ax for ax in fig.axes if any("nothing to show" in t.get_text() for t in ax.texts)]
     assert [ax.get_title() for ax in empty] == [
         ax.get_title() for ax in fig.axes if "approach" not in ax.get_xlabel()]
+    # the table's step column is the requested g0 (positive = apart), and says so (its
+    # header read "approach", which the plot's -g0 axis runs against)
+    table = stderr_of(runner.invoke(app, ["summary", str(out)]))
+    header = [ln for ln in table.splitlines() if ln.startswith("┃")]
+    assert "g0 req." in header[0] and not any("approach" in ln for ln in header)
     png = tmp_path / "apart.png"
     res = runner.invoke(app, ["plot", str(out), "-o", str(png), "-q"])
     assert res.exit_code == 0, res.output

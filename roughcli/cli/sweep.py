@@ -259,7 +259,7 @@ def curves_table(ds, rows=None, *, all_rows: bool = False, width: int | None = N
     cols = [*([Col("file", "file", "{}", "", 0, text=True)] if "file" in ds.sizes else []),
             Col("y", "y", "{:.4f}", "mm", 0),
             (Col("load", "load", "{:.4g}", "N/mm", 0) if step_name == "load"
-             else Col("approach", "approach", "{:.4g}", "length", 0)),
+             else Col("g0 req.", "approach", "{:.4g}", "length", 0)),
             Col("force", "force", "{:.4g}", "N/mm", 0), Col("g0", "g0", "{:.4g}", "length", 2),
             Col("contact", "contact_fraction", "{:.2%}", "%", 0),
             Col("half-w.", "contact_half_width", "{:.4g}", "length", 3),
@@ -288,7 +288,7 @@ def _areal_curves_table(ds, rows, *, all_rows: bool = False, width: int | None =
              f"h'rms = {float(ds['rms_slope']):.4g}, kappa = {float(ds['kappa']):.3g} "
              f"({int(ds['kappa_points'])} steps)")
     cols = [(Col("pbar req.", "target_mean_pressure", "{:.4g}", "MPa", 0) if load
-             else Col("approach", "approach", "{:.4g}", "length", 0)),
+             else Col("g0 req.", "approach", "{:.4g}", "length", 0)),
             Col("force", "force", "{:.4g}", "N", 0),
             Col("pbar", "mean_pressure", "{:.4g}", "MPa", 1),
             Col("g0", "g0", "{:.4g}", "length", 2),
