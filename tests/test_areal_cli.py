@@ -381,7 +381,7 @@ def test_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
 def test_sweep_memory_estimate_covers_the_measured_rss(tmp_path):
     # a 12-step sweep holds more than one solve (the previous step, the predicted start,
     # the stiffness solve, the fits): the --memory-budget estimate of a sweep covers its
-    # measured peak (the solve's estimate was below it), by at most 40 % on this map
+    # measured peak (the solve's estimate was below it), by at most 50 % on this map
     # (its peak depends on the map and the steps: 229 MiB here, 270 MiB for the
     # self-affine map of benchmarks/areal_memory.py --sweep 1:100:log12 --sizes 512)
     from roughcli.runs.areal import memory_estimate
@@ -389,7 +389,7 @@ def test_sweep_memory_estimate_covers_the_measured_rss(tmp_path):
     measured = _cli_peak_rss_mib(tmp_path, 512, "sweep", "--areal", "--mean-pressures",
                                  "1:100:log12")
     estimate = memory_estimate(512, 512, "free", sweep=True)
-    assert measured <= estimate <= 1.4 * measured, (measured, estimate)
+    assert measured <= estimate <= 1.5 * measured, (measured, estimate)
 
 
 def test_flow_factor_memory_estimate_within_20_percent_of_measured_rss(tmp_path):
@@ -408,8 +408,8 @@ def test_flow_factor_memory_estimate_within_20_percent_of_measured_rss(tmp_path)
 
 
 def test_a_sweep_with_flow_factors_counts_them_in_the_budget(cli, tmp_path):
-    # the liner's areal sweep alone is estimated at 352 MiB, with its flow factors at
-    # about 1055 MiB: a 500 MiB budget refuses only the latter, before anything is solved
+    # the liner's areal sweep alone is estimated at 365 MiB, with its flow factors at
+    # about 1068 MiB: a 500 MiB budget refuses only the latter, before anything is solved
     liner = SAMPLE_DATA / "liner.h5"
     before = {p.name for p in tmp_path.iterdir()}
     res = cli("sweep", liner, "--areal", "--mean-pressures", "10,20", "--flow-factors",
@@ -423,7 +423,7 @@ def test_a_sweep_with_flow_factors_counts_them_in_the_budget(cli, tmp_path):
 
 
 def test_a_sweep_is_checked_against_the_sweeps_estimate(cli, tmp_path):
-    # the liner's areal solve is estimated at 212 MiB, its sweep at 352 MiB: a 300 MiB
+    # the liner's areal solve is estimated at 212 MiB, its sweep at 365 MiB: a 300 MiB
     # budget refuses the sweep before anything is solved (it was accepted, and a 2048^2
     # sweep peaked at 1.6 x its budget); benchmarks/areal_memory.py --sweep measures it
     liner = SAMPLE_DATA / "liner.h5"
@@ -433,8 +433,8 @@ def test_a_sweep_is_checked_against_the_sweeps_estimate(cli, tmp_path):
     err = unwrap(stderr_of(res))
     assert res.exit_code == 2, err
     assert err == ("roughcontact: error: 'liner.h5': an areal sweep of the whole 702 x 702 map "
-                   "(free boundary) needs about 352 MiB, over the memory budget of 300 MiB: crop "
-                   "the map to at most about 425 x 425 points, or raise --memory-budget "
+                   "(free boundary) needs about 365 MiB, over the memory budget of 300 MiB: crop "
+                   "the map to at most about 394 x 394 points, or raise --memory-budget "
                    "(solver.memory_budget)\n")
     assert cli.new_files(before) == set()
 

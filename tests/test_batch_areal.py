@@ -220,13 +220,14 @@ def test_resume_says_what_it_kept(maps, tmp_path):
     said nothing); --quiet keeps it quiet."""
     out = tmp_path / "r.nc"
     first = runner.invoke(app, ["batch", "--areal", str(maps[0]), "--mean-pressure", "5",
-                                "-o", str(out), "-q"])
+                                "-o", str(out), "--resume"])  # no file yet: nothing kept
+    assert first.exit_code == 0 and "--resume:" not in stderr_of(first), first.output
     assert first.exit_code == 0, first.output
     again = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", "5",
                                 "-o", str(out), "--resume"])
     assert again.exit_code == 0, again.output
     assert (f"--resume: 1 of {len(maps)} files kept from {out} (finished there, input "
-            f"unchanged), {len(maps) - 1} solved now") in stderr_of(again)
+            f"unchanged), {len(maps) - 1} run now") in stderr_of(again)
     quiet = runner.invoke(app, ["batch", "--areal", *map(str, maps), "--mean-pressure", "5",
                                 "-o", str(out), "--resume", "-q"])
     assert quiet.exit_code == 0 and stderr_of(quiet) == ""

@@ -128,7 +128,7 @@ def test_areal_hardness_caps_the_map(tmp_path, small_map_h5):
                                atol=1e-6 * peak)
 
 
-@pytest.mark.parametrize("pbar", ["2500", "2600"])
+@pytest.mark.parametrize("pbar", ["2500", "2500.0001", "2600"])
 def test_areal_mean_pressure_at_or_above_the_hardness_is_refused(tmp_path, small_map_h5, pbar):
     """solve --areal as sweep --areal: a mean pressure must stay below the hardness (at it
     the map is fully plastic; above it was refused as "`force` ... N exceeds hardness x map
@@ -137,7 +137,8 @@ def test_areal_mean_pressure_at_or_above_the_hardness_is_refused(tmp_path, small
     r = runner.invoke(app, ["solve", str(small_map_h5), "--areal", "--mean-pressure", pbar,
                             "--hardness", "2500", "-o", str(out)])
     assert r.exit_code == 2
-    assert stderr_of(r) == (f"roughcontact: error: --mean-pressure {pbar} MPa must stay below "
-                            f"the hardness 2500 MPa (a fully plastic map carries no more): "
-                            f"lower --mean-pressure or raise --hardness\n")
+    assert stderr_of(r) == (f"roughcontact: error: --mean-pressure (loading.mean_pressure) "
+                            f"{pbar} MPa must stay below the hardness 2500 MPa (a fully "
+                            f"plastic map carries no more): lower --mean-pressure or raise "
+                            f"--hardness\n")
     assert not out.exists()

@@ -366,6 +366,7 @@ def test_plot_of_a_sweep_without_contact(tmp_path, areal):
     empty = [ax for ax in fig.axes if any("nothing to show" in t.get_text() for t in ax.texts)]
     assert [ax.get_title() for ax in empty] == [
         ax.get_title() for ax in fig.axes if "approach" not in ax.get_xlabel()]
+    assert not any("log axis" in ax.get_xlabel() for ax in empty)  # linear now
     # the table's step column is the requested g0 (positive = apart), and says so (its
     # header read "approach", which the plot's -g0 axis runs against)
     table = stderr_of(runner.invoke(app, ["summary", str(out)]))

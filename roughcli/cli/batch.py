@@ -128,6 +128,7 @@ def batch(
     console = stderr_console()
     done, kept = [0], [0]
     total = len(paths)
+    resumed = resume and output.exists()  # else --resume starts a new file: nothing kept
     command_line = "roughcontact " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     kwargs = dict(executor=executor, workers=workers, resume_from=output if resume else None,
                   command_line=command_line, **sweep_steps)
@@ -186,9 +187,9 @@ def batch(
              f"run the same command with --resume to do the rest", code)
 
     wrote(written)
-    if resume and not quiet:
+    if resumed and not quiet:
         console.print(f"--resume: {kept[0]} of {total} files kept from {output} (finished "
-                      f"there, input unchanged), {total - kept[0]} solved now", markup=False)
+                      f"there, input unchanged), {total - kept[0]} run now", markup=False)
     if areal and fmt != OutputFormat.table:  # the rows of `summary -f csv|json` on stdout
         if "step" in ds.sizes:
             from roughcli.cli.sweep import CurveFormat, print_curves

@@ -164,6 +164,7 @@ def mark_empty_log_panels(axes, what: str) -> None:
             continue
         ax.set_xscale("linear")
         ax.set_yscale("linear")
+        ax.set_xlabel(ax.get_xlabel().split("\n")[0])  # no "N steps not shown (log axis)"
         ax.set_xlim(0.0, 1.0)
         ax.set_ylim(0.0, 1.0)
         ax.set_xticks([])

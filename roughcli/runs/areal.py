@@ -66,10 +66,11 @@ MEMORY_BYTES_PER_NODE = {"free": 90.0, "periodic": 90.0}
 #: What an areal sweep (``sweep --areal``, a sweep batch's map) holds beyond one solve:
 #: the previous step's solution and the predicted start, the stiffness solve (its PCG
 #: vectors, or the dense K_AA of up to STIFFNESS_DENSE_MAX nodes) and the contact-law
-#: fits; fitted to the peak RSS of ``python benchmarks/areal_memory.py --sweep 1,10,100``
-#: and ``--sweep 1:100:log12`` at 512^2 to 4096^2 (README "Areal memory").
+#: fits; set to cover the peak RSS of ``python benchmarks/areal_memory.py --sweep 1,10,100``
+#: and ``--sweep 1:100:log12`` at 512^2 to 4096^2 and of the paper config's sweeps of
+#: 2048^2 and 4096^2 self-affine maps (1004 and 3424 MiB; README "Areal memory").
 SWEEP_BASE_MIB = 100.0
-SWEEP_BYTES_PER_NODE = 84.0
+SWEEP_BYTES_PER_NODE = 112.0
 
 
 def memory_estimate(nx: int, ny: int, boundary: str, flow_factors: bool = False,
@@ -197,8 +198,9 @@ def _check_loading(cfg: RunConfig) -> None:
         # as sweep --areal: at the hardness the whole map is plastic, above it no
         # pressure field carries the load
         raise ParameterError(
-            f"--mean-pressure {mean_p:.6g} MPa must stay below the hardness {hardness:.6g} MPa "
-            f"(a fully plastic map carries no more): lower --mean-pressure or raise --hardness")
+            f"--mean-pressure (loading.mean_pressure) {mean_p:.10g} MPa must stay below the "
+            f"hardness {hardness:.10g} MPa (a fully plastic map carries no more): lower "
+            f"--mean-pressure or raise --hardness")
 
 
 def _shape_up_front(path: Path, cfg: RunConfig):
