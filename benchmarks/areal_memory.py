@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -108,12 +109,13 @@ def _env(code: Path) -> dict:
     return env
 
 
-def cli(code: Path, path: Path, boundary: str, out: Path, sweep: str | None = None) -> dict:
+def cli(code: Path, path: Path, boundary: str, out: Path, sweep: str | None = None,
+        extra: tuple = ()) -> dict:
     """Peak RSS [MiB] and times of one CLI areal solve (or sweep) in a fresh process."""
     run = (["solve", str(path), "--areal", "--mean-pressure", "10"] if sweep is None
            else ["sweep", str(path), "--areal", "--mean-pressures", sweep])
     cmd = ["/usr/bin/time", "-f", "%M %e %U %S", sys.executable, "-m", "roughcli", *run,
-           "--boundary", boundary,
+           *extra, "--boundary", boundary,
            "--memory-budget", "1000000", "-o", str(out), "--overwrite", "-q"]
     proc = subprocess.run(cmd, env=_env(code), capture_output=True, text=True, cwd=code)
     last = proc.stderr.strip().splitlines()[-1].split()
@@ -140,6 +142,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1, help="scipy.fft threads (library)")
     ap.add_argument("--progress", action="store_true",
                     help="with --one: print every step to stderr")
+    ap.add_argument("--cli-args", default="",
+                    help="more options for the CLI rows, e.g. '--config configs/paper-liner.toml'")
     ap.add_argument("--sweep", metavar="STEPS",
                     help="CLI rows of sweep --areal --mean-pressures STEPS instead of solve")
     ap.add_argument("--one", nargs=2, metavar=("N", "BOUNDARY"),
@@ -175,7 +179,8 @@ def main(argv=None) -> int:
                             f"{lib['b_per_node']:>6.0f} {lib['cpu_s']:>7.1f} "
                             f"{lib['iterations']:>5} |")
                 if not args.no_cli:
-                    c = cli(code, path, boundary, Path(tmp) / "out.nc", args.sweep)
+                    c = cli(code, path, boundary, Path(tmp) / "out.nc", args.sweep,
+                            tuple(shlex.split(args.cli_args)))
                     est = estimate(code, n, boundary, sweep=bool(args.sweep))
                     line += (f" {c['peak_mib']:>4.0f} MiB {est:>4.0f} MiB "
                              f"{est / c['peak_mib']:>8.2f} {c['cpu_s']:>7.1f}")

@@ -181,6 +181,19 @@ def small_map(tmp_path, monkeypatch):
     return write_h5(tmp_path / "m.h5", {"heights": rough_map_um(64, 64, seed=3)})
 
 
+def test_a_configs_sections_do_not_stop_an_areal_sweep(small_map, tmp_path):
+    """The sweep compares no sections, so a config's sections outside this map (the paper
+    config's y = 0.8 mm on a smaller map) are not checked (they refused the sweep)."""
+    config = tmp_path / "c.toml"
+    config.write_text("[sections]\npositions = [0.0, 0.8]\n")
+    res = invoke("sweep", small_map, "--config", config, "--areal", "--mean-pressures", "5,10",
+                 "-o", tmp_path / "s.nc", "-q")
+    assert res.exit_code == 0, stderr_of(res)
+    res = invoke("solve", small_map, "--config", config, "--areal", "--mean-pressure", "5",
+                 "-o", tmp_path / "a.nc", "-q")  # solve --areal compares them: refused
+    assert res.exit_code == 2 and "sections.positions: section y = 0.8 mm" in stderr_of(res)
+
+
 def test_cli_areal_sweep_end_to_end(small_map, tmp_path):
     res = invoke("sweep", small_map, "--areal", "--mean-pressures", "1:100:log5",
                "--radius2", 5, "--radius-y2", 5, "-q")

@@ -62,6 +62,8 @@ def prepare_areal_sweep(path, cfg: RunConfig, control: str, steps: np.ndarray) -
     if control == "displacement" and cfg.loading.boundary == "periodic":
         raise ParameterError("a periodic areal map has no mean mode, so g0 cannot be "
                              "prescribed: sweep --mean-pressures with --boundary periodic")
+    # a sweep compares no sections: a config's sections are not checked against this map
+    cfg = cfg.with_values(sections__positions=None, sections__every=None, sections__all=False)
     if control == "load":
         cfg = cfg.with_values(loading__mean_pressure=float(steps[0]), loading__g0=None,
                               loading__load=None)
